@@ -1,0 +1,21 @@
+"""Make the shipped test-goal sets: ``python scripts/make_test_goals.py [ENV ...]``.
+
+For each environment (default: all), ``sgim.evaluation.test_goals.generate``
+with n = 100 goals per space and seed 2024, written to
+``src/sgim/data/test_goals/<env>.npz``.  Rerunning it gives identical files.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sgim.envs import ENVIRONMENTS, make_env
+from sgim.evaluation.test_goals import DEFAULT_N, DEFAULT_SEED, generate
+
+out = Path(__file__).resolve().parent.parent / "src" / "sgim" / "data" / "test_goals"
+for name in sys.argv[1:] or list(ENVIRONMENTS):
+    goals = generate(make_env(name), DEFAULT_N, DEFAULT_SEED)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / f"{name}.npz", **goals)
+    print(name, {k: v.shape for k, v in goals.items()})

@@ -1,0 +1,103 @@
+"""Algorithms as configurations of the one learner (DESIGN.md section 4).
+
+An algorithm is a name, a preset of configuration keys, and the strategies
+it gives the learner.  ``make_learner(name, env, seed, overrides)`` resolves
+the configuration (defaults < algorithm preset < overrides) and builds it.
+
+=========  ==================================================  ===========  ==================
+name       strategies                                          task set     compound actions
+=========  ==================================================  ===========  ==================
+random     random compound actions                             none         1..max_primitives
+sagg-riac  goal-directed action exploration, interest regions  static       one primitive
+=========  ==================================================  ===========  ==================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+from .config import PARAMETERS, ConfigError, coerce, resolve
+from .envs import Environment, UnknownNameError, env_class
+from .learner import Learner
+from .strategies import ActionExploration, RandomAction, Strategy
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    name: str
+    description: str
+    strategies: Callable[[dict], list[Strategy]]
+    preset: dict = field(default_factory=dict)
+
+
+def _random(c: dict) -> list[Strategy]:
+    return [RandomAction(c["explore.max_primitives"])]
+
+
+def _sagg_riac(c: dict) -> list[Strategy]:
+    return [ActionExploration(c["explore.noise"], c["explore.random_rate"], c["explore.max_primitives"])]
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    a.name: a
+    for a in [
+        Algorithm("random", "Random: random compound actions of 1..max_primitives primitives, no goals",
+                  _random, {"explore.max_primitives": 4}),
+        Algorithm("sagg-riac", "SAGG-RIAC: goal babbling by interest regions, perturbed best known primitive",
+                  _sagg_riac, {"explore.max_primitives": 1}),
+    ]
+}
+
+
+def algorithm(name: str) -> Algorithm:
+    try:
+        return ALGORITHMS[name]
+    except KeyError:
+        raise UnknownNameError(f"unknown algorithm {name!r}; choose one of: {', '.join(ALGORITHMS)}") from None
+
+
+def resolve_config(env_name: str, algo_name: str, overrides: dict | None = None) -> dict:
+    """The full configuration of (env, algorithm) with ``overrides`` (dotted keys; ``env.<param>`` for the env)."""
+    algo = algorithm(algo_name)
+    env_defaults = env_class(env_name)().parameters()
+    defaults = {k: p.default for k, p in PARAMETERS.items()}
+    defaults.update(algo.preset)
+    defaults.update({f"env.{k}": v for k, v in env_defaults.items()})
+    config = resolve(defaults, dict(overrides or {}))
+    total = config["interest.p_interest"] + config["interest.p_random"] + config["interest.p_poor"]
+    if abs(total - 1) > 1e-9:
+        raise ConfigError(f"interest.p_interest + interest.p_random + interest.p_poor must sum to 1, got {total:g}")
+    return config
+
+
+def env_parameters(config: dict) -> dict:
+    return {k[4:]: v for k, v in config.items() if k.startswith("env.")}
+
+
+def make_env_from(env_name: str, config: dict) -> Environment:
+    try:
+        return env_class(env_name)(**env_parameters(config))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def make_learner(algo_name: str, env: Environment | str, seed: int = 0, overrides: dict | None = None,
+                 **kw_overrides) -> Learner:
+    """A learner running algorithm ``algo_name`` on ``env`` (an environment or its name).
+
+    Overrides are dotted keys, given as a dict or as keywords with ``__`` for
+    the dot (``make_learner("sagg-riac", "arm-pen-joysticks", interest__window=30)``).
+    """
+    overrides = dict(overrides or {})
+    overrides.update({k.replace("__", "."): v for k, v in kw_overrides.items()})
+    env_name = env if isinstance(env, str) else env.name
+    if not isinstance(env, str):
+        if any(k.startswith("env.") for k in overrides):
+            raise ConfigError("env.* parameters go to make_env when an environment object is given")
+        overrides.update({f"env.{k}": v for k, v in env.parameters().items()})
+    config = resolve_config(env_name, algo_name, overrides)
+    if isinstance(env, str):
+        env = make_env_from(env_name, config)
+    seed = coerce("seed", seed, 0)
+    return Learner(env, algorithm(algo_name).strategies(config), config, seed)

@@ -1,0 +1,139 @@
+"""The ``sgim`` command line: run experiments, list environments, algorithms and parameters.
+
+Bad input gets one line on stderr naming the problem and exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .config import ConfigError, parse_overrides
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="sgim: robots that learn many control tasks of increasing complexity by intrinsic motivation.")
+
+
+def die(message: str) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(2)
+
+
+@app.command()
+def run(
+    env: str = typer.Option(..., help="environment name (see `sgim envs`)"),
+    algo: str = typer.Option(..., help="algorithm name (see `sgim algos`)"),
+    episodes: int = typer.Option(25000, help="number of learning episodes"),
+    seed: int = typer.Option(0, help="the run's seed: every random draw flows from it"),
+    out: Path = typer.Option(..., help="run folder to create (must not exist or be empty)"),
+    eval_every: int = typer.Option(1000, help="evaluate on the test goals every N episodes (and at 0 and the end)"),
+    set_: List[str] = typer.Option([], "--set", help="override a parameter: key=value (see `sgim params`)"),
+    quiet: bool = typer.Option(False, help="no progress bar"),
+) -> None:
+    """Run one experiment and write its folder (config, episodes, metrics, summary, plot)."""
+    from .envs import UnknownNameError
+    from .experiments.run import RunFolderError, run_experiment, validate
+
+    try:
+        overrides = parse_overrides(set_)
+        validate(env, algo, episodes, seed, eval_every)
+    except (ConfigError, UnknownNameError) as e:
+        die(str(e))
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    show = not quiet and sys.stderr.isatty()
+    bar = Progress("[bold]{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                   disable=not show, transient=True)
+    with bar:
+        job = bar.add_task(f"{algo} on {env}", total=episodes)
+        tick = max(1, episodes // 200)
+
+        def progress(done: int, total: int) -> None:
+            if done % tick == 0 or done == total:
+                bar.update(job, completed=done)
+
+        try:
+            result = run_experiment(env, algo, episodes, out, seed=seed, eval_every=eval_every,
+                                    overrides=overrides, progress=progress)
+        except (ConfigError, UnknownNameError, RunFolderError, FileNotFoundError) as e:
+            die(str(e))
+    s = result.summary
+    typer.echo(f"{algo} on {env}, seed {seed}: {episodes} episodes in {s['wall_time_s']:.1f} s "
+               f"({s['episodes_per_s']} episodes/s in training)")
+    typer.echo("final test error: " + ", ".join(f"{k} {v:.3f}" for k, v in s["final_error"].items()))
+    typer.echo(f"results: {result.out}/  plot: {result.out / 'learning_curves.png'}")
+
+
+@app.command()
+def envs() -> None:
+    """List the environments."""
+    from .envs import ENVIRONMENTS
+
+    for name, cls in ENVIRONMENTS.items():
+        typer.echo(f"{name:20s} {cls.description}")
+
+
+@app.command()
+def algos() -> None:
+    """List the algorithms."""
+    from .algorithms import ALGORITHMS
+
+    for name, a in ALGORITHMS.items():
+        typer.echo(f"{name:12s} {a.description}")
+
+
+@app.command()
+def params(
+    algo: str = typer.Option("sagg-riac", help="algorithm whose preset to show"),
+    env: str = typer.Option("arm-pen-joysticks", help="environment whose parameters to show"),
+) -> None:
+    """List every parameter (key, value for ENV and ALGO, meaning): what `--set key=value` accepts."""
+    from .algorithms import resolve_config
+    from .config import PARAMETERS
+    from .envs import UnknownNameError
+
+    try:
+        config = resolve_config(env, algo)
+    except (ConfigError, UnknownNameError) as e:
+        die(str(e))
+    for key, value in config.items():
+        p = PARAMETERS.get(key)
+        doc = f"{p.doc} ({p.rule})" if p and p.rule else (p.doc if p else "environment parameter")
+        typer.echo(f"{key:28s} {str(value):22s} {doc}")
+
+
+@app.command()
+def render(
+    env: str = typer.Option(..., help="environment name"),
+    out: Path = typer.Option(..., help="PNG file to write"),
+    actions: str = typer.Option("", help="compound action: primitives separated by ';', parameters by ','"),
+    demo: str = typer.Option("", help="instead of --actions: the scripted solver's action for this outcome space"),
+    seed: int = typer.Option(0, help="seed of the demo target"),
+) -> None:
+    """Draw one episode of ENV to a PNG."""
+    import numpy as np
+
+    from .envs import UnknownNameError, make_env
+
+    try:
+        e = make_env(env)
+        if demo:
+            a = e.demonstrate(demo, np.random.default_rng(seed))
+        else:
+            a = np.array([[float(x) for x in p.split(",")] for p in actions.split(";") if p.strip()])
+            a = e.action_space.check_compound(a)
+    except (UnknownNameError, ValueError) as err:
+        die(str(err))
+    e.render(a, out)
+    typer.echo(f"wrote {out}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,151 @@
+"""Configuration: every parameter of a run, its default, its meaning and its valid range.
+
+A configuration is a flat mapping of dotted keys (``"interest.split_threshold"``)
+to values.  :data:`PARAMETERS` declares each learner key once; environment keys
+are ``env.<name>`` for each argument the environment declares in
+``parameters()``.  An algorithm is a preset of these keys plus its strategies
+(see :mod:`sgim.algorithms`).  Overrides are validated here: an unknown key,
+a wrong type or a value out of range raises :class:`ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+class ConfigError(ValueError):
+    """A configuration value is unknown, of the wrong type, or out of range (the message names the key)."""
+
+
+@dataclass(frozen=True)
+class Param:
+    default: Any
+    doc: str
+    check: Callable[[Any], bool] | None = None
+    rule: str = ""
+
+
+def _at_least(x):
+    return (lambda v: v >= x), f">= {x}"
+
+
+def _unit():
+    return (lambda v: 0.0 <= v <= 1.0), "in [0, 1]"
+
+
+def _positive():
+    return (lambda v: v > 0), "> 0"
+
+
+def _p(default, doc, rule=None):
+    check, text = rule if rule else (None, "")
+    return Param(default, doc, check, text)
+
+
+PARAMETERS: dict[str, Param] = {
+    "competence.scale": _p(0.25, "kappa in competence(d) = exp(-d / kappa), d the normalised goal-outcome distance", _positive()),
+    "competence.gamma": _p(1.2, "length penalty gamma: a means of n primitives costs d * gamma^n", _at_least(1.0)),
+    "explore.noise": _p(0.05, "sigma of the Gaussian noise on action parameters, as a fraction of each parameter's range", _at_least(0.0)),
+    "explore.neighbours": _p(8, "k: nearest reached outcomes compared with the length penalty when choosing a means", _at_least(1)),
+    "explore.random_rate": _p(0.1, "probability that action exploration tries a random compound action instead of the perturbed best one", _unit()),
+    "explore.max_primitives": _p(1, "longest compound action (number of primitives) the learner builds", _at_least(1)),
+    "interest.split_threshold": _p(50, "a region holding more goals than this splits in two", _at_least(2)),
+    "interest.window": _p(20, "progress of a region is measured on its last `window` competences", _at_least(2)),
+    "interest.candidate_cuts": _p(9, "cuts tried per dimension when a region splits (at evenly spaced quantiles)", _at_least(1)),
+    "interest.p_interest": _p(0.7, "probability of choosing (strategy, task, region) in proportion to interest / cost", _unit()),
+    "interest.p_random": _p(0.2, "probability of choosing strategy, task and goal uniformly at random", _unit()),
+    "interest.p_poor": _p(0.1, "probability of choosing a goal near the worst-reached goal of a region chosen by interest", _unit()),
+    "interest.poor_noise": _p(0.05, "sigma of the noise around the worst-reached goal (normalised units)", _at_least(0.0)),
+}
+
+
+def parse_value(text: str) -> Any:
+    """Read a ``--set`` value: a TOML literal (``3``, ``0.5``, ``true``, ``[1, 2]``, ``"x"``) or a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def coerce(key: str, value: Any, default: Any) -> Any:
+    """Convert ``value`` to the type of ``default`` or raise ConfigError naming ``key``."""
+    kind = type(default)
+    if isinstance(value, str) and kind is not str:
+        value = parse_value(value)
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+    elif kind is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+    elif kind is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            return float(value)
+    elif kind in (list, tuple):
+        if isinstance(value, (list, tuple)) and len(value) == len(default):
+            return [coerce(f"{key}[{i}]", v, d) for i, (v, d) in enumerate(zip(value, default))]
+        raise ConfigError(f"{key}: expected a list of {len(default)} values like {list(default)}, got {value!r}")
+    elif kind is str:
+        if isinstance(value, str):
+            return value
+    raise ConfigError(f"{key}: expected a {kind.__name__}, got {value!r}")
+
+
+def resolve(defaults: dict[str, Any], overrides: dict[str, Any], checks: dict[str, Param] | None = None) -> dict[str, Any]:
+    """Apply ``overrides`` to ``defaults``: unknown keys, wrong types and out-of-range values raise ConfigError."""
+    checks = PARAMETERS if checks is None else checks
+    config = dict(defaults)
+    for key, value in overrides.items():
+        if key not in config:
+            close = sorted(k for k in config if k.split(".")[-1] == key.split(".")[-1])
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            raise ConfigError(f"unknown parameter '{key}'{hint}; `sgim params` lists them")
+        config[key] = coerce(key, value, defaults[key])
+    for key, value in config.items():
+        param = checks.get(key)
+        if param and param.check and not param.check(value):
+            raise ConfigError(f"{key} must be {param.rule}, got {value!r}")
+    return config
+
+
+def parse_overrides(items: list[str]) -> dict[str, str]:
+    """Split ``key=value`` strings; a malformed item raises ConfigError."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def to_toml(sections: dict[str, dict[str, Any]]) -> str:
+    """Write a two-level mapping of scalars and lists as TOML (read back by ``tomllib``)."""
+
+    def literal(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(literal(x) for x in v) + "]"
+        if v is None:
+            raise ValueError("TOML has no null")
+        raise TypeError(f"cannot write {v!r} to TOML")
+
+    lines: list[str] = []
+    for name, table in sections.items():
+        lines.append(f"[{name}]")
+        for k, v in table.items():
+            if v is not None:
+                key = k if k.replace("_", "").replace("-", "").isalnum() else literal(k)
+                lines.append(f"{key} = {literal(v)}")
+        lines.append("")
+    return "\n".join(lines)

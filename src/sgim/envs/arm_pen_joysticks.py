@@ -1,0 +1,254 @@
+"""Setup1 ``arm-pen-joysticks``: a planar arm, a pen on a sheet of paper, two joysticks and a video-game character.
+
+The paper's Fig. 1 (Duminy et al.).  All lengths are in metres-like units.
+
+Geometry
+    A 3-joint planar arm with its base at (0, 0) and links (0.4, 0.35, 0.25)
+    (sum 1), so the hand reaches the unit disc.  Joint angles are relative;
+    an action posture ``a in [-1, 1]^3`` gives ``q = (pi/2, 0, 0) + pi * a``,
+    so ``a = 0`` is the rest posture, arm straight up, hand at (0, 1).
+
+Primitive (p = 6)
+    ``(a_via, a_end)``: the joints move linearly from the current posture
+    through the via posture to the end posture, ``steps`` samples per phase
+    (default 40).  The next primitive of a compound action starts where this
+    one ended; every episode starts at rest.
+
+Objects, grab and release
+    * the pen, at (0, 0.55) at reset, lying on the paper ``[-0.3, 0.3] x [0.35, 0.75]``;
+    * joystick 1 with its base at (-0.6, 0.3), joystick 2 at (0.6, 0.3); a
+      knob moves in a disc of radius ``joystick_range`` (0.1) around its base.
+
+    The hand grabs the first object its path passes within ``grab_radius``
+    (0.05) of: segment-to-point distances along the sampled hand path, so no
+    pass is missed between samples.  It holds one object at a time and
+    releases it at the end of the primitive; the object stays where released.
+    A held pen follows the hand; a held knob follows the hand's projection on
+    its disc.  A pen released under the hand is picked up again by the next
+    primitive (the fingers are still around it); a knob that was let go is
+    only grabbed again once the hand has left it and come back.
+
+Outcome spaces (at the end of the episode)
+    ============ === ==============================================================
+    hand          2  hand position, in [-1, 1]^2
+    pen           2  pen position, in [-1, 1]^2
+    drawing       4  first and last point of the last stroke: a stroke is a maximal
+                     run of the held pen's path on the paper; NaN when none was drawn
+    joystick1     2  knob tilt (knob - base) / joystick_range, in [-1, 1]^2
+    joystick2     2  idem for joystick 2
+    character     2  (joystick1 tilt x, joystick2 tilt y): joystick 1 drives the
+                     character horizontally, joystick 2 vertically, in [-1, 1]^2
+    ============ === ==============================================================
+
+So the hierarchy is hand <- primitives; pen, joystick1, joystick2 <- hand;
+drawing <- (pen, pen); character <- (joystick1, joystick2).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..spaces import ActionSpace, OutcomeSpace
+from .base import Environment, Observation
+from .kinematics import PlanarArm, first_contact, segment_distances
+
+_SPACES = ("hand", "pen", "drawing", "joystick1", "joystick2", "character")
+
+
+class ArmPenJoysticks(Environment):
+    """Setup1 (see the module docstring for geometry, grab rule and outcome spaces)."""
+
+    name = "arm-pen-joysticks"
+    description = "Setup1: 3-joint arm, pen on paper, two joysticks driving a video-game character (6 outcome spaces)"
+
+    def __init__(
+        self,
+        grab_radius: float = 0.05,
+        steps: int = 40,
+        joystick_range: float = 0.1,
+        lengths: tuple[float, float, float] = (0.4, 0.35, 0.25),
+        pen: tuple[float, float] = (0.0, 0.55),
+        paper: tuple[float, float, float, float] = (-0.3, 0.35, 0.3, 0.75),
+        joystick1: tuple[float, float] = (-0.6, 0.3),
+        joystick2: tuple[float, float] = (0.6, 0.3),
+    ) -> None:
+        super().__init__()
+        if not grab_radius > 0:
+            raise ValueError(f"env.grab_radius must be > 0, got {grab_radius}")
+        if not joystick_range > 0:
+            raise ValueError(f"env.joystick_range must be > 0, got {joystick_range}")
+        if int(steps) < 2:
+            raise ValueError(f"env.steps must be >= 2, got {steps}")
+        self.grab_radius = float(grab_radius)
+        self.joystick_range = float(joystick_range)
+        self.arm = PlanarArm(lengths, steps=int(steps))
+        self.pen0 = np.asarray(pen, dtype=float)
+        self.paper = np.asarray(paper, dtype=float)
+        self.bases = np.array([joystick1, joystick2], dtype=float)
+        self.action_space = ActionSpace(-np.ones(6), np.ones(6))
+        x0, y0, x1, y1 = self.paper
+        unit = (-np.ones(2), np.ones(2))
+        self.outcome_spaces = {
+            "hand": OutcomeSpace(*unit, name="hand", description="hand position"),
+            "pen": OutcomeSpace(*unit, name="pen", description="pen position"),
+            "drawing": OutcomeSpace(
+                [x0, y0, x0, y0], [x1, y1, x1, y1], name="drawing",
+                description="first and last point of the last stroke on the paper",
+            ),
+            "joystick1": OutcomeSpace(*unit, name="joystick1", description="joystick 1 knob tilt"),
+            "joystick2": OutcomeSpace(*unit, name="joystick2", description="joystick 2 knob tilt"),
+            "character": OutcomeSpace(*unit, name="character", description="character position on the screen"),
+        }
+        self._params = dict(
+            grab_radius=self.grab_radius, steps=int(steps), joystick_range=self.joystick_range,
+            lengths=list(map(float, lengths)), pen=list(map(float, pen)), paper=list(map(float, paper)),
+            joystick1=list(map(float, joystick1)), joystick2=list(map(float, joystick2)),
+        )
+        self.reset()
+
+    def parameters(self) -> dict:
+        return dict(self._params)
+
+    # ----------------------------------------------------------------- contract
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self.q = self.arm.joints(np.zeros(3))
+        self.pen = self.pen0.copy()
+        self.knobs = self.bases.copy()
+        self.stroke = np.full(4, np.nan)
+        self._rest = self._outcomes()
+        return np.zeros(0)
+
+    def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
+        actions = self.action_space.check_compound(actions)
+        trace = {"hand": [], "arm": [], "held": [], "strokes": []} if record else {}
+        for a in actions:
+            self._primitive(a, trace)
+        outcomes = self._outcomes()
+        changed = {k: _differs(outcomes[k], self._rest[k]) for k in _SPACES}
+        return Observation(outcomes, changed, trace)
+
+    def observe(self) -> Observation:
+        outcomes = self._outcomes()
+        return Observation(outcomes, {k: _differs(outcomes[k], self._rest[k]) for k in _SPACES})
+
+    # ------------------------------------------------------------ scripted solver
+    def primitive_to(self, via, end) -> np.ndarray:
+        """The primitive whose via and end postures put the hand at ``via`` then ``end`` (analytic IK)."""
+        a_via, a_end = self.arm.inverse(via), self.arm.inverse(end)
+        if a_via is None or a_end is None:
+            raise ValueError(f"out of the arm's reach: {via} or {end}")
+        return np.concatenate([a_via, a_end])
+
+    def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
+        """Scripted compound action for a random target of ``space``:
+
+        hand: one primitive to a point of the disc; pen: pick the pen, put it
+        at a point of the disc; drawing: pen to a, then pen from a to b (a, b
+        on the paper); joystick j: pick the knob, push it to a tilt; character:
+        joystick 1 to x, then joystick 2 to y.
+        """
+        x0, y0, x1, y1 = self.paper
+        R = self.joystick_range
+
+        def disc(radius, reachable=False):
+            while True:
+                r, t = radius * np.sqrt(rng.random()), 2 * np.pi * rng.random()
+                p = np.array([r * np.cos(t), r * np.sin(t)])
+                if not reachable or self.arm.inverse(p) is not None:
+                    return p
+
+        def on_paper():
+            return np.array([x0, y0]) + rng.random(2) * np.array([x1 - x0, y1 - y0])
+
+        def knob(j, tilt):
+            start = self.bases[j]
+            return self.primitive_to(start, start + R * np.asarray(tilt))
+
+        if space == "hand":
+            target = disc(1.0, reachable=True)
+            return np.concatenate([self.arm.posture_of(self.q), self.arm.inverse(target)])[None]
+        if space == "pen":
+            return self.primitive_to(self.pen0, disc(1.0, reachable=True))[None]
+        if space == "drawing":
+            a, b = on_paper(), on_paper()
+            return np.array([self.primitive_to(self.pen0, a), self.primitive_to(0.5 * (a + b), b)])
+        if space in ("joystick1", "joystick2"):
+            return knob(int(space[-1]) - 1, disc(1.0))[None]
+        if space == "character":
+            x, y = rng.uniform(-1, 1, 2)
+            return np.array([knob(0, [x, 0.0]), knob(1, [0.0, y])])
+        raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(_SPACES)}")
+
+    # ---------------------------------------------------------------- internals
+    def _primitive(self, a: np.ndarray, trace: dict) -> None:
+        q_via, q_end = self.arm.joints(a[:3]), self.arm.joints(a[3:])
+        qpath = self.arm.joint_path(self.q, q_via, q_end)
+        hand = self.arm.hand(qpath)
+        objects = np.vstack([self.pen[None], self.knobs])
+        dist = segment_distances(hand, objects)
+        start = np.linalg.norm(objects - hand[0], axis=1)
+        contacts = [first_contact(dist[i], self.grab_radius, start[i], must_enter=i > 0) for i in range(3)]
+        held, k = -1, len(hand)
+        for i, c in enumerate(contacts):
+            if 0 <= c < k:
+                held, k = i, c
+        if held >= 0:
+            # the object's path: where it lay, then the hand's samples after the grabbing segment
+            path = np.vstack([objects[held], hand[k + 1:]])
+            if held == 0:
+                self.pen = path[-1].copy()
+                self._draw(path, trace)
+            else:
+                base = self.bases[held - 1]
+                rel = path - base
+                norm = np.linalg.norm(rel, axis=1, keepdims=True)
+                path = base + rel * np.minimum(1.0, self.joystick_range / np.maximum(norm, 1e-300))
+                self.knobs[held - 1] = path[-1]
+        self.q = q_end
+        if trace:
+            trace["hand"].append(hand)
+            trace["arm"].append(self.arm.points(qpath[[0, len(qpath) // 2, -1]]))
+            trace["held"].append((held, path if held >= 0 else None))
+
+    def _draw(self, path: np.ndarray, trace: dict) -> None:
+        x0, y0, x1, y1 = self.paper
+        on = (path[:, 0] >= x0) & (path[:, 0] <= x1) & (path[:, 1] >= y0) & (path[:, 1] <= y1)
+        if not on.any():
+            return
+        end = int(np.flatnonzero(on)[-1])
+        off = np.flatnonzero(~on[:end])
+        begin = int(off[-1]) + 1 if off.size else 0
+        self.stroke = np.concatenate([path[begin], path[end]])
+        if trace:
+            trace["strokes"].append(path[begin:end + 1])
+
+    def _outcomes(self) -> dict[str, np.ndarray]:
+        tilt = (self.knobs - self.bases) / self.joystick_range
+        return {
+            "hand": self.arm.hand(self.q),
+            "pen": self.pen.copy(),
+            "drawing": self.stroke.copy(),
+            "joystick1": tilt[0].copy(),
+            "joystick2": tilt[1].copy(),
+            "character": np.array([tilt[0, 0], tilt[1, 1]]),
+        }
+
+    # ---------------------------------------------------------------- rendering
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+        from ..report.draw import render_arm_episode
+
+        self.reset()
+        obs = self.execute(actions, record=True)
+        return render_arm_episode(self, obs, Path(path), title)
+
+
+def _differs(value: np.ndarray, rest: np.ndarray) -> bool:
+    if np.isnan(value).any():
+        return False
+    if np.isnan(rest).any():
+        return True
+    return bool(np.max(np.abs(value - rest)) > 1e-9)

@@ -1,0 +1,92 @@
+"""The environment contract.
+
+An environment is non-rewarding and episodic (paper section 2.1).  It declares
+
+* ``action_space``: the primitive action space A (an :class:`~sgim.spaces.ActionSpace` of R^p);
+* ``outcome_spaces``: its named observable spaces Omega_i, in a fixed order.
+
+and implements
+
+* ``reset(seed=None) -> context``: put the world in its initial state.  With a
+  seed it (re)creates ``self.np_random``, the environment's only
+  ``numpy.random.Generator``; the context (an array, possibly empty) is what
+  the robot observes before acting.
+* ``execute(actions, record=False) -> Observation``: run a compound action
+  ``[a_1 .. a_n]`` (an (n, p) array, any n >= 1) from the current state and
+  observe every outcome space.  Invalid actions raise ``ValueError`` before
+  anything moves.
+* ``observe() -> Observation``: the outcomes of the current state without acting.
+* ``render(actions, path)``: reset, execute and draw the episode to a PNG.
+
+Which observable spaces are tasks is the algorithm's business, not the
+environment's.  Given the same seed and the same calls an environment returns
+the same observations.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..spaces import ActionSpace, OutcomeSpace
+
+
+@dataclass
+class Observation:
+    """What one episode produced.
+
+    ``outcomes[name]``: the point reached in each outcome space (NaN where the
+    space has no value this episode, e.g. no stroke was drawn).
+    ``changed[name]``: whether that outcome differs from its value at reset;
+    a learner only learns to control what it changed.
+    ``trace``: environment-specific trajectories, filled when ``record=True``.
+    """
+
+    outcomes: dict[str, np.ndarray]
+    changed: dict[str, bool]
+    trace: dict = field(default_factory=dict)
+
+
+class Environment(ABC):
+    """Base class of every sgim environment (see the module docstring for the contract)."""
+
+    name: str = ""
+    description: str = ""
+    action_space: ActionSpace
+    outcome_spaces: dict[str, OutcomeSpace]
+
+    def __init__(self) -> None:
+        self.np_random = np.random.default_rng(0)
+
+    @abstractmethod
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Return the world to its initial state and give the context."""
+
+    @abstractmethod
+    def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
+        """Run a compound action from the current state and observe every outcome space."""
+
+    @abstractmethod
+    def observe(self) -> Observation:
+        """The outcomes of the current state, as an empty compound action would leave them."""
+
+    def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
+        """A scripted compound action reaching a random reachable point of ``space`` (the
+        environment's own solver: used for test goals and teachers)."""
+        raise NotImplementedError(f"{type(self).__name__} has no scripted solver")
+
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+        """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
+        raise NotImplementedError(f"{type(self).__name__} does not render")
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def space_names(self) -> list[str]:
+        return list(self.outcome_spaces)
+
+    def parameters(self) -> dict:
+        """The environment's configurable parameters and their values (written to config.toml)."""
+        return {}

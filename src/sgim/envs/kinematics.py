@@ -1,0 +1,123 @@
+"""Planar serial arm: forward and inverse kinematics, via-point primitives, grab detection.
+
+Joint angles are relative: link i points at the absolute angle
+``theta_i = q_0 + ... + q_i``, so the hand is
+
+    hand(q) = base + sum_i l_i (cos theta_i, sin theta_i).
+
+An action posture ``a in [-1, 1]^J`` maps to the joints as ``q = offset + scale * a``
+(``offset`` turns the base joint so that ``a = 0`` is the rest posture).
+A primitive ``(a_via, a_end)`` moves the joints linearly from the current
+posture to the via posture, then to the end posture, sampled at ``steps``
+points per phase.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class PlanarArm:
+    """A planar arm with relative revolute joints (see the module docstring)."""
+
+    def __init__(self, lengths, base=(0.0, 0.0), offset=(np.pi / 2, 0.0, 0.0), steps: int = 40, scale=np.pi):
+        self.lengths = np.asarray(lengths, dtype=float)
+        self.scale = np.broadcast_to(np.asarray(scale, dtype=float), self.lengths.shape).copy()
+        self.base = np.asarray(base, dtype=float)
+        self.offset = np.asarray(offset, dtype=float)
+        if self.offset.shape != self.lengths.shape:
+            raise ValueError("one offset per joint is needed")
+        self.steps = int(steps)
+        self._fractions = np.linspace(0.0, 1.0, self.steps + 1)[1:, None]
+
+    @property
+    def n_joints(self) -> int:
+        return self.lengths.size
+
+    def joints(self, a: np.ndarray) -> np.ndarray:
+        """Joint angles q for action posture(s) a in [-1, 1]^J."""
+        return self.offset + self.scale * np.asarray(a, dtype=float)
+
+    def posture_of(self, q: np.ndarray) -> np.ndarray:
+        """Action posture a in [-1, 1]^J of joint angles q (angles wrapped to (-pi, pi])."""
+        d = np.asarray(q, dtype=float) - self.offset
+        return -(((-d + np.pi) % (2 * np.pi)) - np.pi) / self.scale
+
+    def points(self, q: np.ndarray) -> np.ndarray:
+        """Positions of base, every joint and the hand: (..., J + 1, 2)."""
+        theta = np.cumsum(q, axis=-1)
+        seg = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * self.lengths[:, None]
+        links = np.cumsum(seg, axis=-2)
+        zero = np.zeros(links.shape[:-2] + (1, 2))
+        return self.base + np.concatenate([zero, links], axis=-2)
+
+    def hand(self, q: np.ndarray) -> np.ndarray:
+        """Hand position(s) for joint angles q: (..., 2)."""
+        theta = np.cumsum(q, axis=-1)
+        return self.base + np.stack([np.cos(theta) @ self.lengths, np.sin(theta) @ self.lengths], axis=-1)
+
+    def joint_path(self, q_start: np.ndarray, q_via: np.ndarray, q_end: np.ndarray) -> np.ndarray:
+        """Joint angles along a via-point primitive: (2 * steps + 1, J), starting at q_start."""
+        f = self._fractions
+        phase1 = q_start + f * (q_via - q_start)
+        phase2 = q_via + f * (q_end - q_via)
+        return np.concatenate([q_start[None, :], phase1, phase2])
+
+    def inverse(self, target, elbow: float = 1.0, n_angles: int = 24) -> np.ndarray | None:
+        """An action posture that puts the hand at ``target`` (analytic IK), or None if out of reach.
+
+        The last link's absolute angle phi is tried from the radial direction
+        outwards; for each, the wrist ``target - l_J (cos phi, sin phi)`` is
+        solved as a two-link problem, elbow sign ``elbow`` first; the first
+        solution within the joint limits (|a| <= 1) is returned.
+        """
+        if self.n_joints != 3:
+            raise NotImplementedError("analytic IK is written for 3 joints")
+        t = np.asarray(target, dtype=float) - self.base
+        l1, l2, l3 = self.lengths
+        radial = np.arctan2(t[1], t[0])
+        for k in range(n_angles):
+            phi = radial + (np.pi * ((k + 1) // 2) / (n_angles // 2)) * (1 if k % 2 else -1) * (k > 0)
+            w = t - l3 * np.array([np.cos(phi), np.sin(phi)])
+            r2 = float(w @ w)
+            c2 = (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+            if abs(c2) > 1:
+                continue
+            for sign in (elbow, -elbow):
+                q2 = sign * np.arccos(c2)
+                q1 = np.arctan2(w[1], w[0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+                a = self.posture_of(np.array([q1, q2, phi - q1 - q2]))
+                if np.all(np.abs(a) <= 1.0):
+                    return a
+        return None
+
+
+def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance from each point to each segment of a polyline: (len(points), len(path) - 1).
+
+    For the segment P_k P_{k+1} and a point o, the closest point is
+    ``P_k + t d`` with ``d = P_{k+1} - P_k`` and ``t = clip((o - P_k).d / |d|^2, 0, 1)``.
+    """
+    p0 = path[:-1]
+    d = path[1:] - p0
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    rel = points[:, None, :] - p0[None, :, :]
+    t = np.clip(np.einsum("okj,kj->ok", rel, d) / dd, 0.0, 1.0)
+    closest = p0[None] + t[..., None] * d[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=-1)
+
+
+def first_contact(dist: np.ndarray, radius: float, start_dist: float, must_enter: bool) -> int:
+    """Index of the first path segment passing within ``radius`` of an object, or -1.
+
+    With ``must_enter`` an object the hand starts on is only grabbed after the
+    hand has left its radius and come back (a joystick knob let go stays let go).
+    """
+    near = dist <= radius
+    if must_enter and start_dist <= radius:
+        left = np.flatnonzero(dist > radius)
+        if left.size == 0:
+            return -1
+        near[: left[0] + 1] = False
+    hits = np.flatnonzero(near)
+    return int(hits[0]) if hits.size else -1

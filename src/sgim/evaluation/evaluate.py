@@ -1,0 +1,49 @@
+"""Evaluation: exploitation on fixed test goals (DESIGN.md section 5).
+
+For every test goal w of every space the learner gives its best means (no
+noise, no learning, memory unchanged); the environment executes it from a
+reset and the normalised distance d(w, reached) is recorded (see
+:mod:`sgim.competence`).  A space with no known means is judged on the
+outcome of doing nothing (``env.observe()`` after a reset).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..competence import normalised_distance, raw_distance
+from ..envs import Environment
+
+
+@dataclass(frozen=True)
+class SpaceScore:
+    """Test result of one space: mean and std of normalised distances, mean raw distance, mean primitives used."""
+
+    error: float
+    error_std: float
+    error_raw: float
+    n_primitives: float
+
+
+def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = None) -> dict[str, SpaceScore]:
+    """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's)."""
+    env = env if env is not None else type(learner.env)(**learner.env.parameters())
+    scores: dict[str, SpaceScore] = {}
+    for space_name, g in goals.items():
+        space = env.outcome_spaces[space_name]
+        reached = np.empty_like(g)
+        lengths = np.zeros(len(g))
+        for i, means in enumerate(learner.exploit(space_name, g)):
+            env.reset()
+            if means is None:
+                obs = env.observe()
+            else:
+                obs = env.execute(means)
+                lengths[i] = len(means)
+            reached[i] = obs.outcomes[space_name]
+        d = normalised_distance(space, g, reached)
+        scores[space_name] = SpaceScore(float(d.mean()), float(d.std()),
+                                        float(raw_distance(space, g, reached).mean()), float(lengths.mean()))
+    return scores

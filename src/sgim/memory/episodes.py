@@ -1,0 +1,121 @@
+"""The episodic memory D: every episode ever run (paper Alg. 1 line 3).
+
+Per episode: the compound action [a_1 .. a_n], the outcome reached in every
+outcome space and whether it changed, the strategy, teacher, task and goal,
+and the goal's competence.  Columns are preallocated numpy arrays that double
+when full (no per-episode ``np.append``).  Each outcome space has an exact
+nearest-neighbour index (:class:`~sgim.memory.index.NNIndex`) over the
+normalised outcomes of the episodes that changed it: this is the inverse
+model L_T of the action level, "which known action reached closest".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..competence import length_cost
+from ..spaces import OutcomeSpace
+from .index import NNIndex
+
+
+class Memory:
+    """Preallocated, growing columns of episodes with one NN index per outcome space."""
+
+    def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
+                 strategies: list[str], capacity: int = 1024) -> None:
+        self.spaces = dict(spaces)
+        self.names = list(spaces)
+        self.strategy_names = list(strategies)
+        self.teacher_names: list[str] = []
+        self.action_dim = int(action_dim)
+        self.max_primitives = int(max_primitives)
+        self.goal_dim = max(s.dim for s in spaces.values())
+        self.n = 0
+        cap = max(1, capacity)
+        self.actions = np.zeros((cap, self.max_primitives, self.action_dim))
+        self.n_primitives = np.zeros(cap, dtype=np.int16)
+        self.strategy = np.full(cap, -1, dtype=np.int16)
+        self.teacher = np.full(cap, -1, dtype=np.int16)
+        self.task = np.full(cap, -1, dtype=np.int16)
+        self.goal = np.full((cap, self.goal_dim), np.nan)
+        self.competence = np.full(cap, np.nan)
+        self.outcomes = {k: np.full((cap, s.dim), np.nan) for k, s in spaces.items()}
+        self.changed = {k: np.zeros(cap, dtype=bool) for k in spaces}
+        self.index = {k: NNIndex(s.dim) for k, s in spaces.items()}
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def capacity(self) -> int:
+        return len(self.n_primitives)
+
+    def _grow(self) -> None:
+        cap = 2 * self.capacity
+
+        def grown(a, fill):
+            b = np.full((cap,) + a.shape[1:], fill, dtype=a.dtype)
+            b[: self.n] = a[: self.n]
+            return b
+
+        self.actions = grown(self.actions, 0.0)
+        self.n_primitives = grown(self.n_primitives, 0)
+        self.strategy = grown(self.strategy, -1)
+        self.teacher = grown(self.teacher, -1)
+        self.task = grown(self.task, -1)
+        self.goal = grown(self.goal, np.nan)
+        self.competence = grown(self.competence, np.nan)
+        self.outcomes = {k: grown(v, np.nan) for k, v in self.outcomes.items()}
+        self.changed = {k: grown(v, False) for k, v in self.changed.items()}
+
+    def add(self, actions: np.ndarray, outcomes: dict[str, np.ndarray], changed: dict[str, bool], *,
+            strategy: int, task: int = -1, goal: np.ndarray | None = None, competence: float = np.nan,
+            teacher: int = -1) -> int:
+        """Record one episode; returns its id (the episode number, from 0)."""
+        if self.n == self.capacity:
+            self._grow()
+        i = self.n
+        n = len(actions)
+        if n > self.max_primitives:
+            raise ValueError(f"a compound action of {n} primitives exceeds max_primitives = {self.max_primitives}")
+        self.actions[i, :n] = actions
+        self.n_primitives[i] = n
+        self.strategy[i] = strategy
+        self.teacher[i] = teacher
+        self.task[i] = task
+        if goal is not None:
+            self.goal[i, : len(goal)] = goal
+        self.competence[i] = competence
+        for k, space in self.spaces.items():
+            self.outcomes[k][i] = outcomes[k]
+            if changed[k]:
+                self.changed[k][i] = True
+                self.index[k].add(space.normalise(outcomes[k]), i)
+        self.n += 1
+        return i
+
+    def compound(self, i: int) -> np.ndarray:
+        """The compound action of episode ``i`` as an (n, p) array (a copy)."""
+        return self.actions[i, : self.n_primitives[i]].copy()
+
+    def best_means(self, space: str, goals_u: np.ndarray, k: int, gamma: float,
+                   max_primitives: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each normalised goal, the episode among its k nearest whose cost d * gamma^n is least.
+
+        Returns ``(episode ids, costs, distances)``, each of length m; id -1 when
+        the space has no data (or no episode short enough).
+        """
+        goals_u = np.atleast_2d(goals_u)
+        m = len(goals_u)
+        d, ids = self.index[space].query(goals_u, k)
+        if d.shape[1] == 0:
+            return np.full(m, -1), np.full(m, np.inf), np.full(m, np.inf)
+        n = self.n_primitives[ids]
+        cost = length_cost(d, n, gamma)
+        if max_primitives is not None:
+            cost = np.where(n <= max_primitives, cost, np.inf)
+        j = np.argmin(cost, axis=1)
+        rows = np.arange(m)
+        best = ids[rows, j]
+        c = cost[rows, j]
+        return np.where(np.isfinite(c), best, -1), c, d[rows, j]

@@ -1,0 +1,79 @@
+"""Exact nearest neighbours over a growing point set.
+
+The points live in one preallocated array that doubles when full.  The
+oldest points are held in a ``scipy.spatial.cKDTree``; the newest ones, in a
+buffer, are searched by brute force.  The tree is rebuilt over all points
+once the buffer exceeds ``max(min_buffer, 2 * sqrt(N))``, so a rebuild
+(O(N log N)) happens every O(sqrt N) insertions and a query costs
+O(log N + sqrt N): exact answers, never a rebuild per episode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+class NNIndex:
+    """Exact k-nearest-neighbour index of points in R^dim, each with an integer id."""
+
+    def __init__(self, dim: int, capacity: int = 1024, min_buffer: int = 256) -> None:
+        self.dim = int(dim)
+        self.points = np.empty((max(1, capacity), self.dim))
+        self.ids = np.empty(max(1, capacity), dtype=np.int64)
+        self.n = 0
+        self.n_tree = 0
+        self.tree: cKDTree | None = None
+        self.min_buffer = int(min_buffer)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def add(self, point: np.ndarray, id_: int) -> None:
+        if self.n == len(self.ids):
+            self._grow(2 * len(self.ids))
+        self.points[self.n] = point
+        self.ids[self.n] = id_
+        self.n += 1
+        if self.n - self.n_tree > max(self.min_buffer, 2.0 * np.sqrt(self.n)):
+            self.tree = cKDTree(self.points[: self.n], balanced_tree=False, compact_nodes=False)
+            self.n_tree = self.n
+
+    def _grow(self, capacity: int) -> None:
+        points = np.empty((capacity, self.dim))
+        points[: self.n] = self.points[: self.n]
+        ids = np.empty(capacity, dtype=np.int64)
+        ids[: self.n] = self.ids[: self.n]
+        self.points, self.ids = points, ids
+
+    def query(self, x: np.ndarray, k: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """The ``min(k, N)`` nearest points of each query row, nearest first.
+
+        ``x`` is (dim,) or (m, dim); returns ``(distances, ids)`` of shape
+        (m, k') (m = 1 for a single query).
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        k = min(int(k), self.n)
+        if k <= 0:
+            return np.empty((len(x), 0)), np.empty((len(x), 0), dtype=np.int64)
+        parts_d, parts_i = [], []
+        if self.tree is not None:
+            kt = min(k, self.n_tree)
+            d, i = self.tree.query(x, k=kt)
+            parts_d.append(np.reshape(d, (len(x), kt)))
+            parts_i.append(np.reshape(i, (len(x), kt)))
+        if self.n > self.n_tree:
+            buf = self.points[self.n_tree: self.n]
+            diff = x[:, None, :] - buf[None, :, :]
+            d = np.sqrt(np.einsum("mbj,mbj->mb", diff, diff))
+            parts_d.append(d)
+            parts_i.append(np.broadcast_to(np.arange(self.n_tree, self.n), d.shape))
+        d = np.concatenate(parts_d, axis=1)
+        i = np.concatenate(parts_i, axis=1)
+        if d.shape[1] > k:
+            order = np.argsort(d, axis=1, kind="stable")[:, :k]
+        else:
+            order = np.argsort(d, axis=1, kind="stable")
+        d = np.take_along_axis(d, order, axis=1)
+        i = np.take_along_axis(i, order, axis=1)
+        return d, self.ids[i]

@@ -1,0 +1,41 @@
+"""Goal-directed action exploration (SAGG-RIAC's exploration of the action space).
+
+For a goal w_g of task T: among the k nearest outcomes reached in Omega_T,
+take the episode whose cost d * gamma^n is least, and perturb its compound
+action with Gaussian noise of standard deviation ``noise * (high - low)`` per
+parameter, clipped to the action bounds.  With probability ``random_rate``,
+or when nothing is known in Omega_T yet, try a random compound action instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Attempt, Strategy
+from .random_action import random_compound
+
+
+def perturb(actions: np.ndarray, action_space, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """a + N(0, (noise * range)^2), clipped to the action box."""
+    return action_space.clip(actions + rng.normal(0.0, 1.0, actions.shape) * (noise * action_space.range))
+
+
+class ActionExploration(Strategy):
+    """sigma_action: perturb the best known action for the goal (see the module docstring)."""
+
+    name = "action_exploration"
+
+    def __init__(self, noise: float, random_rate: float, max_primitives: int, cost: float = 1.0) -> None:
+        super().__init__(cost)
+        self.noise = float(noise)
+        self.random_rate = float(random_rate)
+        self.max_primitives = int(max_primitives)
+
+    def attempt(self, learner, task, goal, rng):
+        space = learner.env.action_space
+        if rng.random() >= self.random_rate:
+            ids, _, _ = learner.best_actions(task, goal, self.max_primitives)
+            if ids[0] >= 0:
+                base = learner.memory.compound(int(ids[0]))
+                return Attempt(perturb(base, space, self.noise, rng), info={"from_episode": int(ids[0])})
+        return Attempt(random_compound(space, self.max_primitives, rng))

@@ -1,0 +1,42 @@
+"""Strategies sigma: ways to collect data (paper section 2.1: sigma : D -> {(s, a, w)}).
+
+Every strategy has the same verb, ``attempt(learner, task, goal, rng) ->
+Attempt``: given the chosen task and normalised goal (None for goal-less
+strategies) it proposes what to execute.  ``cost`` divides its interest in
+the interest map; ``needs_goal`` says whether the interest map chooses goals
+for it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Attempt:
+    """What a strategy proposes: a compound action, and how it was made."""
+
+    actions: np.ndarray
+    teacher: str | None = None
+    info: dict = field(default_factory=dict)
+
+
+class Strategy:
+    """Base class: a named data-collection heuristic with a cost."""
+
+    name: str = ""
+    needs_goal: bool = True
+
+    def __init__(self, cost: float = 1.0) -> None:
+        if not cost > 0:
+            raise ValueError(f"strategy {self.name!r}: cost must be > 0, got {cost}")
+        self.cost = float(cost)
+
+    def applies_to(self, task: str) -> bool:
+        """Whether the interest map should offer this strategy for ``task``."""
+        return True
+
+    def attempt(self, learner, task: str | None, goal: np.ndarray | None, rng: np.random.Generator) -> Attempt:
+        raise NotImplementedError

@@ -1,0 +1,103 @@
+"""The command line end to end: a small run, its folder, determinism, and every bad input."""
+
+import json
+import subprocess
+import sys
+
+import pyarrow.parquet as pq
+import pytest
+
+ENV = "arm-pen-joysticks"
+
+
+def sgim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "sgim", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "a"
+    r = sgim("run", "--env", ENV, "--algo", "sagg-riac", "--episodes", 120, "--eval-every", 50, "--seed", 3,
+             "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out, r
+
+
+def test_run_writes_the_folder(small_run):
+    out, r = small_run
+    assert {p.name for p in out.iterdir()} >= {"config.toml", "episodes.parquet", "metrics.parquet",
+                                               "summary.json", "learning_curves.png"}
+    assert "results:" in r.stdout
+    episodes = pq.read_table(out / "episodes.parquet")
+    assert episodes.column_names == ["episode", "strategy", "teacher", "task", "goal", "reached", "n_primitives",
+                                     "competence"]
+    assert episodes.num_rows == 120
+    row = episodes.slice(5, 1).to_pylist()[0]
+    assert row["teacher"] is None and row["strategy"] == "action_exploration"
+    assert len(row["goal"]) == len(row["reached"]) == {"drawing": 4}.get(row["task"], 2)
+    metrics = pq.read_table(out / "metrics.parquet")
+    assert metrics.column_names == ["episode", "space", "error", "error_std", "error_raw"]
+    assert sorted(set(metrics.column("episode").to_pylist())) == [0, 50, 100, 120]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 120 and summary["algorithm"] == "sagg-riac" and summary["episodes_per_s"] > 0
+    assert set(summary["final_error"]) == {"hand", "pen", "drawing", "joystick1", "joystick2", "character"}
+    assert (out / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_same_command_twice_gives_identical_metrics(small_run, tmp_path):
+    out, _ = small_run
+    again = tmp_path / "b"
+    r = sgim("run", "--env", ENV, "--algo", "sagg-riac", "--episodes", 120, "--eval-every", 50, "--seed", 3,
+             "--out", again)
+    assert r.returncode == 0, r.stderr
+    assert pq.read_table(out / "metrics.parquet").equals(pq.read_table(again / "metrics.parquet"))
+    assert pq.read_table(out / "episodes.parquet").equals(pq.read_table(again / "episodes.parquet"))
+
+
+def test_random_run(tmp_path):
+    r = sgim("run", "--env", ENV, "--algo", "random", "--episodes", 40, "--eval-every", 40, "--out", tmp_path / "r")
+    assert r.returncode == 0, r.stderr
+    ep = pq.read_table(tmp_path / "r" / "episodes.parquet")
+    assert ep.column("task").null_count == 40 and ep.column("goal").null_count == 40
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--env", "nope", "--algo", "sagg-riac"], "unknown environment 'nope'; choose one of: arm-pen-joysticks"),
+    (["--env", ENV, "--algo", "nope"], "unknown algorithm 'nope'; choose one of: random, sagg-riac"),
+    (["--env", ENV, "--algo", "sagg-riac", "--set", "bogus.key=1"], "unknown parameter 'bogus.key'"),
+    (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=loud"], "explore.noise: expected a float"),
+    (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=-1"], "explore.noise must be >= 0"),
+    (["--env", ENV, "--algo", "sagg-riac", "--set", "env.grab_radius=0"], "env.grab_radius must be > 0"),
+    (["--env", ENV, "--algo", "sagg-riac", "--episodes", "0"], "episodes must be >= 1"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
+    r = sgim("run", *args, "--out", tmp_path / "x", "--quiet")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_existing_results_are_never_overwritten(small_run):
+    out, _ = small_run
+    before = (out / "summary.json").read_bytes()
+    r = sgim("run", "--env", ENV, "--algo", "random", "--episodes", 10, "--out", out)
+    assert r.returncode == 2 and "exists and is not empty" in r.stderr
+    assert (out / "summary.json").read_bytes() == before
+
+
+def test_listings():
+    r = sgim("envs")
+    assert r.returncode == 0 and r.stdout.startswith("arm-pen-joysticks")
+    r = sgim("algos")
+    assert r.returncode == 0 and "sagg-riac" in r.stdout and "random" in r.stdout
+    r = sgim("params")
+    assert r.returncode == 0 and "interest.split_threshold" in r.stdout and "env.grab_radius" in r.stdout
+
+
+def test_render_demo(tmp_path):
+    r = sgim("render", "--env", ENV, "--demo", "drawing", "--out", tmp_path / "d.png")
+    assert r.returncode == 0 and (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
+    r = sgim("render", "--env", ENV, "--actions", "0,0,0", "--out", tmp_path / "e.png")
+    assert r.returncode == 2 and "shape" in r.stderr

@@ -1,0 +1,47 @@
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sgim.memory import NNIndex
+
+
+def brute(points, x, k):
+    d = np.linalg.norm(points[None, :, :] - x[:, None, :], axis=-1)
+    return np.sort(d, axis=1)[:, :k]
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 1500), dim=st.integers(1, 4), k=st.integers(1, 12), seed=st.integers(0, 2**31))
+def test_nn_index_equals_brute_force(n, dim, k, seed):
+    rng = np.random.default_rng(seed)
+    pts = rng.random((n, dim))
+    if n > 3:
+        pts[-3:] = pts[0]                       # duplicates
+    index = NNIndex(dim, capacity=4, min_buffer=16)
+    for i, p in enumerate(pts):
+        index.add(p, 1000 + i)
+    x = rng.random((7, dim))
+    d, ids = index.query(x, k)
+    np.testing.assert_allclose(d, brute(pts, x, k), atol=1e-12)
+    # the ids name points at those distances
+    np.testing.assert_allclose(np.linalg.norm(pts[ids - 1000] - x[:, None, :], axis=-1), d, atol=1e-12)
+
+
+def test_tree_is_not_rebuilt_every_insertion():
+    index = NNIndex(3, min_buffer=64)
+    rng = np.random.default_rng(0)
+    rebuilds = 0
+    last = 0
+    for i in range(20000):
+        index.add(rng.random(3), i)
+        if index.n_tree != last:
+            rebuilds += 1
+            last = index.n_tree
+    # buffer bound max(64, 2 sqrt N): about sqrt(N)/2 rebuilds, never one per insertion
+    assert 20 < rebuilds < 200
+    assert index.n - index.n_tree <= max(64, 2 * np.sqrt(index.n)) + 1
+
+
+def test_empty_index_answers_nothing():
+    d, ids = NNIndex(2).query(np.zeros(2), 3)
+    assert d.shape == (1, 0) and ids.shape == (1, 0)

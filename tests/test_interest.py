@@ -1,0 +1,119 @@
+import numpy as np
+import pytest
+
+from sgim.interest import InterestMap, Region, progress, split_score
+
+
+def test_progress_is_the_difference_of_half_means():
+    assert progress([0.1, 0.1, 0.5, 0.5], window=4) == pytest.approx(0.4)
+    assert progress([0.5, 0.5, 0.1, 0.1], window=4) == pytest.approx(0.4)   # absolute value
+    assert progress([0.9, 0.9, 0.1, 0.1, 0.3, 0.3], window=4) == pytest.approx(0.2)  # last 4 only
+    assert progress([0.3], window=4) == 0.0
+    assert progress([0.2] * 10, window=4) == 0.0
+
+
+def test_split_score_weighs_both_sizes():
+    # the cardinality term matters: a balanced cut beats a lopsided one at equal progress gap
+    assert split_score(25, 25, 0.5, 0.0) > split_score(1, 49, 0.5, 0.0)
+    assert split_score(10, 10, 0.3, 0.3) == 0.0
+    assert split_score(10, 10, 0.4, 0.1) == pytest.approx(100 * 0.3)
+
+
+def test_split_separates_progressing_from_flat_half():
+    rng = np.random.default_rng(0)
+    region = Region(np.zeros(2), np.ones(2))
+    t = 0
+    for _ in range(60):
+        u = rng.random(2)
+        # x < 0.3: competence rising over time; elsewhere flat
+        c = min(1.0, t / 60) if u[0] < 0.3 else 0.5
+        region.add(u, c, window=20)
+        t += 1
+    j, v = region.best_cut(window=20, candidate_cuts=19)
+    assert j == 0 and 0.2 <= v <= 0.45
+    left, right = region.split(window=20, candidate_cuts=19)
+    assert left.interest > right.interest
+    assert len(left.goals) + len(right.goals) == 60
+    assert region.leaf_for(np.array([0.1, 0.5])) is left
+
+
+def test_flat_region_splits_at_the_median_of_its_longest_side():
+    region = Region(np.zeros(2), np.array([1.0, 0.5]))
+    rng = np.random.default_rng(1)
+    for _ in range(51):
+        region.add(rng.random(2) * [1.0, 0.5], 0.5, window=20)
+    j, v = region.best_cut(window=20, candidate_cuts=9)
+    assert j == 0
+
+
+def test_identical_goals_do_not_split_forever():
+    region = Region(np.zeros(2), np.ones(2))
+    for _ in range(60):
+        region.add(np.array([0.5, 0.5]), 0.2, window=20)
+    assert region.split(window=20, candidate_cuts=9) is None
+    assert region.is_leaf and len(region.goals) <= 60
+
+
+def _map(costs, **kw):
+    return InterestMap(costs, np.random.default_rng(0), **kw)
+
+
+def test_selection_follows_interest():
+    im = _map({"s": 1.0}, p_interest=1.0, p_random=0.0, p_poor=0.0)
+    im.add_task("a", 1, ["s"])
+    im.add_task("b", 1, ["s"])
+    for i in range(20):
+        im.update("s", "a", np.array([0.5]), i / 20)      # progressing
+        im.update("s", "b", np.array([0.5]), 0.3)         # flat
+    tasks = [im.select().task for _ in range(200)]
+    assert tasks.count("a") == 200
+
+
+def test_costs_divide_interest():
+    counts = {}
+    for cost_b in (1.0, 5.0):
+        im = _map({"cheap": 1.0, "dear": cost_b}, p_interest=1.0, p_random=0.0, p_poor=0.0)
+        im.add_task("t", 1, ["cheap", "dear"])
+        for i in range(20):
+            for s in ("cheap", "dear"):
+                im.update(s, "t", np.array([0.5]), i / 20)
+        counts[cost_b] = sum(im.select().strategy == "dear" for _ in range(2000))
+    assert counts[1.0] == pytest.approx(1000, abs=120)
+    assert counts[5.0] == pytest.approx(2000 / 6, abs=80)
+
+
+def test_zero_interest_falls_back_to_uniform_random():
+    im = _map({"s": 1.0})
+    im.add_task("a", 2, ["s"])
+    goals = np.array([im.select().goal for _ in range(500)])
+    assert goals.min() >= 0 and goals.max() <= 1
+    assert abs(goals.mean() - 0.5) < 0.05
+
+
+def test_poor_mode_aims_near_the_worst_goal():
+    im = _map({"s": 1.0}, p_interest=0.0, p_random=0.0, p_poor=1.0, poor_noise=0.01)
+    im.add_task("a", 2, ["s"])
+    for i in range(10):
+        im.update("s", "a", np.array([0.1 * i, 0.5]), 0.9 if i != 7 else 0.0)
+    im.update("s", "a", np.array([0.95, 0.95]), 0.95)
+    g = np.array([im.select().goal for _ in range(50)])
+    assert np.allclose(g.mean(axis=0), [0.7, 0.5], atol=0.02)
+
+
+def test_probabilities_must_sum_to_one():
+    with pytest.raises(ValueError, match="must be 1"):
+        _map({"s": 1.0}, p_interest=0.5, p_random=0.2, p_poor=0.1)
+    with pytest.raises(ValueError, match="cost"):
+        _map({"s": 0.0})
+
+
+def test_regions_split_as_goals_arrive():
+    im = _map({"s": 1.0}, split_threshold=10)
+    im.add_task("a", 2, ["s"])
+    rng = np.random.default_rng(3)
+    for i in range(200):
+        im.update("s", "a", rng.random(2), rng.random())
+    leaves = im.leaves[("a", "s")]
+    assert len(leaves) >= 10
+    assert all(len(l.goals) <= 10 for l in leaves)
+    assert sum(len(l.goals) for l in leaves) == 200
