@@ -112,7 +112,7 @@ class ArmPenJoysticks(Environment):
         return dict(self._params)
 
     # ----------------------------------------------------------------- contract
-    def reset(self, seed: int | None = None) -> np.ndarray:
+    def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
         self.q = self.arm.joints(np.zeros(3))
@@ -120,7 +120,7 @@ class ArmPenJoysticks(Environment):
         self.knobs = self.bases.copy()
         self.stroke = np.full(4, np.nan)
         self._rest = self._outcomes()
-        return np.zeros(0)
+        return {}
 
     def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
         actions = self.action_space.check_compound(actions)

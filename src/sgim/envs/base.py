@@ -3,14 +3,17 @@
 An environment is non-rewarding and episodic (paper section 2.1).  It declares
 
 * ``action_space``: the primitive action space A (an :class:`~sgim.spaces.ActionSpace` of R^p);
-* ``outcome_spaces``: its named observable spaces Omega_i, in a fixed order.
+* ``outcome_spaces``: its named observable spaces Omega_i, in a fixed order;
+* ``context_spaces``: named spaces of the context S observed at reset (e.g.
+  object sizes), empty when the world always starts the same.
 
 and implements
 
 * ``reset(seed=None) -> context``: put the world in its initial state.  With a
   seed it (re)creates ``self.np_random``, the environment's only
-  ``numpy.random.Generator``; the context (an array, possibly empty) is what
-  the robot observes before acting.
+  ``numpy.random.Generator``; the context ({name: array} over
+  ``context_spaces``, empty when there are none) is what the robot observes
+  before acting.
 * ``execute(actions, record=False) -> Observation``: run a compound action
   ``[a_1 .. a_n]`` (an (n, p) array, any n >= 1) from the current state and
   observe every outcome space.  Invalid actions raise ``ValueError`` before
@@ -57,13 +60,14 @@ class Environment(ABC):
     description: str = ""
     action_space: ActionSpace
     outcome_spaces: dict[str, OutcomeSpace]
+    context_spaces: dict[str, OutcomeSpace] = {}
 
     def __init__(self) -> None:
         self.np_random = np.random.default_rng(0)
 
     @abstractmethod
-    def reset(self, seed: int | None = None) -> np.ndarray:
-        """Return the world to its initial state and give the context."""
+    def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
+        """Return the world to its initial state and give the context {name: array}."""
 
     @abstractmethod
     def execute(self, actions: np.ndarray, record: bool = False) -> Observation:

@@ -13,8 +13,12 @@ def check_env(env: Environment, episodes: int = 20, seed: int = 0) -> None:
     assert env.name, "an environment needs a name"
     assert isinstance(env.action_space, ActionSpace), "action_space must be an ActionSpace"
     assert env.outcome_spaces, "an environment declares at least one outcome space"
-    for name, space in env.outcome_spaces.items():
-        assert isinstance(space, OutcomeSpace) and space.name == name, f"outcome space {name!r} is misnamed"
+    for name, space in {**env.outcome_spaces, **env.context_spaces}.items():
+        assert isinstance(space, OutcomeSpace) and space.name == name, f"space {name!r} is misnamed"
+    context = env.reset(seed=seed)
+    assert isinstance(context, dict) and set(context) == set(env.context_spaces), "reset returns {context space: array}"
+    for name, value in context.items():
+        assert np.shape(value) == (env.context_spaces[name].dim,), f"context {name!r} has the wrong shape"
     runs = []
     for _ in range(2):
         env.reset(seed=seed)
