@@ -20,6 +20,8 @@ and implements
   anything moves.
 * ``observe() -> Observation``: the outcomes of the current state without acting.
 * ``render(actions, path)``: reset, execute and draw the episode to a PNG.
+* ``get_state() / set_state(state)``: what a checkpoint needs to continue
+  identically (JSON-able values and numpy arrays).
 
 Which observable spaces are tasks is the algorithm's business, not the
 environment's.  Given the same seed and the same calls an environment returns
@@ -85,6 +87,17 @@ class Environment(ABC):
     def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
         """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
         raise NotImplementedError(f"{type(self).__name__} does not render")
+
+    def get_state(self) -> dict:
+        """Everything needed to continue identically after a checkpoint: JSON-able values and numpy arrays.
+
+        The default holds the generator's state; an environment whose world
+        persists across episodes (objects not put back at reset) adds it."""
+        return {"np_random": self.np_random.bit_generator.state}
+
+    def set_state(self, state: dict) -> None:
+        """Inverse of :meth:`get_state`."""
+        self.np_random.bit_generator.state = state["np_random"]
 
     # ------------------------------------------------------------------ helpers
     @property
