@@ -1,0 +1,121 @@
+"""``simple-arm``: the planar arm of explauto's ``simple_arm`` environment, 'low_dimensional' setup.
+
+The peer library's reference task, for side-by-side benchmarks (DESIGN.md section 7).
+
+Geometry
+    3 revolute joints with relative angles ``q in [-max_angle, max_angle]^3``
+    (``max_angle = pi/3``); the base is at (0, 0) and ``q = 0`` is the arm
+    stretched along +x.  Link i points at ``theta_i = q_0 + ... + q_i`` and
+    the link lengths decrease in the ratio ``length_ratio`` (3) from the base,
+    normalised to sum 1: ``l_i = r^-i / sum_j r^-j``, i.e. (9, 3, 1) / 13, the
+    base link the longest.
+
+Primitive (p = 3)
+    The joint angles of a posture.  A compound action visits its postures in
+    turn; only the last one is observed.
+
+Outcome space ``hand`` (2-D, x in [-0.5, 1], y in [-1, 1])
+    ``hand = sum_i l_i (cos theta_i, sin theta_i) + N(0, noise^2 I)``
+    with ``noise = 0.02``, drawn from ``self.np_random`` once per
+    ``execute``, then clipped to the space's bounds (explauto's agent clips
+    its percepts to the same bounds; the clip only acts near x = 1).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..spaces import ActionSpace, OutcomeSpace
+from .base import Environment, Observation
+from .kinematics import PlanarArm
+
+
+def link_lengths(n_joints: int, ratio: float) -> np.ndarray:
+    """l_i = ratio^-i normalised to sum 1 (the base link is the longest for ratio > 1)."""
+    lengths = float(ratio) ** -np.arange(int(n_joints), dtype=float)
+    return lengths / lengths.sum()
+
+
+class SimpleArm(Environment):
+    """explauto's simple arm, 'low_dimensional' (see the module docstring)."""
+
+    name = "simple-arm"
+    description = "explauto's simple_arm (low_dimensional): 3 joints in [-pi/3, pi/3], noisy hand position"
+
+    def __init__(self, noise: float = 0.02, length_ratio: float = 3.0, max_angle: float = np.pi / 3) -> None:
+        super().__init__()
+        if not (np.isfinite(noise) and noise >= 0):
+            raise ValueError(f"env.noise must be a finite number >= 0, got {noise}")
+        if not (np.isfinite(length_ratio) and length_ratio >= 1):
+            raise ValueError(f"env.length_ratio must be >= 1 (the hand then stays in x >= -1/3), got {length_ratio}")
+        if not 0 < max_angle <= np.pi / 3 + 1e-12:
+            raise ValueError(f"env.max_angle must be in (0, pi/3] (the hand then stays in its bounds), got {max_angle}")
+        self.noise = float(noise)
+        self.length_ratio = float(length_ratio)
+        self.max_angle = float(max_angle)
+        self.arm = PlanarArm(link_lengths(3, self.length_ratio), offset=np.zeros(3), scale=1.0)
+        self.action_space = ActionSpace(-self.max_angle * np.ones(3), self.max_angle * np.ones(3))
+        self.outcome_spaces = {
+            "hand": OutcomeSpace([-0.5, -1.0], [1.0, 1.0], name="hand", description="hand position (noisy)"),
+        }
+        self.reset()
+
+    def parameters(self) -> dict:
+        return {"noise": self.noise, "length_ratio": self.length_ratio, "max_angle": self.max_angle}
+
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        """Noiseless hand position(s) for joint angles q: (..., 2)."""
+        return self.arm.hand(np.asarray(q, dtype=float))
+
+    # ----------------------------------------------------------------- contract
+    def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self.q = np.zeros(3)
+        self._rest = self.forward(self.q)
+        self._hand = self._rest.copy()
+        return {}
+
+    def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
+        actions = self.action_space.check_compound(actions)
+        self.q = actions[-1].copy()
+        space = self.outcome_spaces["hand"]
+        hand = self.forward(self.q) + self.noise * self.np_random.standard_normal(2)
+        self._hand = np.clip(hand, space.low, space.high)
+        trace = {"postures": actions.copy()} if record else {}
+        return Observation({"hand": self._hand.copy()}, {"hand": self._changed()}, trace)
+
+    def observe(self) -> Observation:
+        return Observation({"hand": self._hand.copy()}, {"hand": self._changed()})
+
+    def _changed(self) -> bool:
+        return bool(np.max(np.abs(self._hand - self._rest)) > 1e-9)
+
+    def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
+        """One posture uniform in the joint box: the reachable set of ``hand`` is its image."""
+        if space != "hand":
+            raise ValueError(f"unknown outcome space {space!r}; spaces: hand")
+        return self.action_space.sample(rng, 1)
+
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+        """Reset, execute and draw every posture of ``actions`` and the observed hand."""
+        from ..report.draw import _pyplot, save_figure
+
+        self.reset()
+        obs = self.execute(actions, record=True)
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(5, 5))
+        postures = obs.trace["postures"]
+        for i, q in enumerate(postures):
+            pts = self.arm.points(q)
+            ax.plot(pts[:, 0], pts[:, 1], "-o", color="#333333", lw=3, ms=3, alpha=0.35 + 0.65 * (i + 1) / len(postures))
+        ax.plot(*obs.outcomes["hand"], "*", color="#ff7f00", ms=12, label="observed hand")
+        space = self.outcome_spaces["hand"]
+        ax.set_xlim(space.low[0], space.high[0])
+        ax.set_ylim(space.low[1], space.high[1])
+        ax.set_aspect("equal")
+        ax.legend(loc="lower left", fontsize=8)
+        ax.set_title(title or f"{self.name}: {len(postures)} posture(s)", fontsize=10)
+        return save_figure(fig, Path(path))
