@@ -38,6 +38,11 @@ def test_forward_kinematics_by_hand(arm, q, hand):
     np.testing.assert_allclose(arm.forward(np.array(q, float)), hand, atol=1e-12)
 
 
+def test_scalar_forward_kinematics_equals_the_vectorised_one(arm, rng):
+    for q in arm.action_space.sample(rng, 200):
+        np.testing.assert_allclose(arm._hand_xy(*q.tolist()), arm.forward(q), rtol=0, atol=1e-15)
+
+
 def test_noiseless_execute_is_forward_kinematics():
     arm = make_env("simple-arm", noise=0.0)
     arm.reset(seed=0)

@@ -23,6 +23,7 @@ Outcome space ``hand`` (2-D, x in [-0.5, 1], y in [-1, 1])
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,8 @@ import numpy as np
 from ..spaces import ActionSpace, OutcomeSpace
 from .base import Environment, Observation
 from .kinematics import PlanarArm
+
+HAND_LOW, HAND_HIGH = (-0.5, -1.0), (1.0, 1.0)   # explauto's s_mins, s_maxs of 'low_dimensional'
 
 
 def link_lengths(n_joints: int, ratio: float) -> np.ndarray:
@@ -58,8 +61,10 @@ class SimpleArm(Environment):
         self.arm = PlanarArm(link_lengths(3, self.length_ratio), offset=np.zeros(3), scale=1.0)
         self.action_space = ActionSpace(-self.max_angle * np.ones(3), self.max_angle * np.ones(3))
         self.outcome_spaces = {
-            "hand": OutcomeSpace([-0.5, -1.0], [1.0, 1.0], name="hand", description="hand position (noisy)"),
+            "hand": OutcomeSpace(HAND_LOW, HAND_HIGH, name="hand", description="hand position (noisy)"),
         }
+        self._lengths = tuple(self.arm.lengths.tolist())
+        self._rest = self.forward(np.zeros(3))
         self.reset()
 
     def parameters(self) -> dict:
@@ -69,21 +74,29 @@ class SimpleArm(Environment):
         """Noiseless hand position(s) for joint angles q: (..., 2)."""
         return self.arm.hand(np.asarray(q, dtype=float))
 
+    def _hand_xy(self, q0: float, q1: float, q2: float) -> tuple[float, float]:
+        """:meth:`forward` of one posture on Python floats (the per-episode path: no small-array overhead)."""
+        l0, l1, l2 = self._lengths
+        t1 = q0 + q1
+        t2 = t1 + q2
+        return (l0 * math.cos(q0) + l1 * math.cos(t1) + l2 * math.cos(t2),
+                l0 * math.sin(q0) + l1 * math.sin(t1) + l2 * math.sin(t2))
+
     # ----------------------------------------------------------------- contract
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
         self.q = np.zeros(3)
-        self._rest = self.forward(self.q)
         self._hand = self._rest.copy()
         return {}
 
     def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
         actions = self.action_space.check_compound(actions)
         self.q = actions[-1].copy()
-        space = self.outcome_spaces["hand"]
-        hand = self.forward(self.q) + self.noise * self.np_random.standard_normal(2)
-        self._hand = np.clip(hand, space.low, space.high)
+        x, y = self._hand_xy(*self.q.tolist())
+        nx, ny = self.np_random.standard_normal(2).tolist()
+        (x0, y0), (x1, y1) = HAND_LOW, HAND_HIGH
+        self._hand = np.array([min(max(x + self.noise * nx, x0), x1), min(max(y + self.noise * ny, y0), y1)])
         trace = {"postures": actions.copy()} if record else {}
         return Observation({"hand": self._hand.copy()}, {"hand": self._changed()}, trace)
 
