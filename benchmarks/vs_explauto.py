@@ -227,6 +227,15 @@ def report(info: dict, summary: dict, checkpoints: list[int]) -> str:
                                  f"({cpu_ratio:.2f}x by CPU time), "
                                  f"error {a['error_mean']:.4f} vs {b['error_mean']:.4f}: the target "
                                  f"(>= 10x at equal or lower error) is {verdict}.")
+    lines += ["", "## Notes", ""]
+    if "tree" in summary and "explauto" in summary["tree"]:
+        e = summary["tree"]["explauto"]
+        first, last = checkpoints[0], checkpoints[-1]
+        lines.append(f"- explauto's `tree` slows down as it learns ({e[first]['cpu_it_s_median']:,.0f} it/s of CPU over "
+                     f"the first {first:,} iterations, {e[last]['cpu_it_s_median']:,.0f} over {last:,}): every iteration "
+                     "appends to its whole data array (`np.append`) and recomputes the progress of the nodes on its path.")
+    lines.append("- Where sgim's time goes per episode, and what would make it >= 10x explauto: "
+                 "`benchmarks/results/profile_simple_arm.md`.")
     lines.append("")
     return "\n".join(lines)
 
