@@ -30,13 +30,14 @@ def test_run_writes_the_folder(small_run):
     assert "results:" in r.stdout
     episodes = pq.read_table(out / "episodes.parquet")
     assert episodes.column_names == ["episode", "strategy", "teacher", "task", "goal", "reached", "n_primitives",
-                                     "competence"]
+                                     "competence", "procedure", "subgoals"]
     assert episodes.num_rows == 120
     row = episodes.slice(5, 1).to_pylist()[0]
     assert row["teacher"] is None and row["strategy"] == "action_exploration"
     assert len(row["goal"]) == len(row["reached"]) == {"drawing": 4}.get(row["task"], 2)
     metrics = pq.read_table(out / "metrics.parquet")
-    assert metrics.column_names == ["episode", "space", "error", "error_std", "error_raw"]
+    assert metrics.column_names == ["episode", "space", "error", "error_std", "error_raw", "n_primitives",
+                                    "procedure_share"]
     assert sorted(set(metrics.column("episode").to_pylist())) == [0, 50, 100, 120]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 120 and summary["algorithm"] == "sagg-riac" and summary["episodes_per_s"] > 0
@@ -54,6 +55,23 @@ def test_same_command_twice_gives_identical_metrics(small_run, tmp_path):
     assert pq.read_table(out / "episodes.parquet").equals(pq.read_table(again / "episodes.parquet"))
 
 
+def test_im_pb_run_logs_procedures_and_hierarchy(tmp_path):
+    out = tmp_path / "i"
+    r = sgim("run", "--env", ENV, "--algo", "im-pb", "--episodes", 150, "--eval-every", 150, "--out", out)
+    assert r.returncode == 0, r.stderr
+    ep = pq.read_table(out / "episodes.parquet").to_pylist()
+    with_proc = [e for e in ep if e["procedure"] is not None]
+    assert with_proc and all(e["strategy"] == "procedure_babbling" for e in with_proc)
+    e = with_proc[0]
+    assert len(e["procedure"]) == len(e["subgoals"]) == 2 and e["n_primitives"] >= 2
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["strategy_share"]["drawing"]) == {"action_exploration", "procedure_babbling"}
+    assert set(summary["test_sequence_length"]) == set(summary["final_error"])
+    assert "hierarchy" in summary
+    for name in ("strategies.png", "hierarchy.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"
+
+
 def test_random_run(tmp_path):
     r = sgim("run", "--env", ENV, "--algo", "random", "--episodes", 40, "--eval-every", 40, "--out", tmp_path / "r")
     assert r.returncode == 0, r.stderr
@@ -63,7 +81,7 @@ def test_random_run(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--env", "nope", "--algo", "sagg-riac"], "unknown environment 'nope'; choose one of: arm-pen-joysticks"),
-    (["--env", ENV, "--algo", "nope"], "unknown algorithm 'nope'; choose one of: random, sagg-riac"),
+    (["--env", ENV, "--algo", "nope"], "unknown algorithm 'nope'; choose one of: random, sagg-riac, im-pb"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "bogus.key=1"], "unknown parameter 'bogus.key'"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=loud"], "explore.noise: expected a float"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=-1"], "explore.noise must be >= 0"),

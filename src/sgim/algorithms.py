@@ -9,6 +9,7 @@ name       strategies                                          task set     comp
 =========  ==================================================  ===========  ==================
 random     random compound actions                             none         1..max_primitives
 sagg-riac  goal-directed action exploration, interest regions  static       one primitive
+im-pb      action exploration, procedure babbling              static       procedures
 =========  ==================================================  ===========  ==================
 """
 
@@ -20,7 +21,7 @@ from typing import Callable
 from .config import PARAMETERS, ConfigError, coerce, resolve
 from .envs import Environment, UnknownNameError, env_class
 from .learner import Learner
-from .strategies import ActionExploration, RandomAction, Strategy
+from .strategies import ActionExploration, ProcedureBabbling, RandomAction, Strategy
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,15 @@ def _sagg_riac(c: dict) -> list[Strategy]:
     return [ActionExploration(c["explore.noise"], c["explore.random_rate"], c["explore.max_primitives"])]
 
 
+def _im_pb(c: dict) -> list[Strategy]:
+    try:
+        procedure = ProcedureBabbling(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    # as in IM-PB: the action strategy explores primitives (SAGG-RIAC); sequences come from procedures
+    return [ActionExploration(c["explore.noise"], c["explore.random_rate"], 1), procedure]
+
+
 ALGORITHMS: dict[str, Algorithm] = {
     a.name: a
     for a in [
@@ -46,6 +56,8 @@ ALGORITHMS: dict[str, Algorithm] = {
                   _random, {"explore.max_primitives": 4}),
         Algorithm("sagg-riac", "SAGG-RIAC: goal babbling by interest regions, perturbed best known primitive",
                   _sagg_riac, {"explore.max_primitives": 1}),
+        Algorithm("im-pb", "IM-PB: interest-driven choice of action exploration or procedure babbling per task",
+                  _im_pb, {"explore.max_primitives": 4}),
     ]
 }
 
@@ -57,10 +69,12 @@ def algorithm(name: str) -> Algorithm:
         raise UnknownNameError(f"unknown algorithm {name!r}; choose one of: {', '.join(ALGORITHMS)}") from None
 
 
-def resolve_config(env_name: str, algo_name: str, overrides: dict | None = None) -> dict:
-    """The full configuration of (env, algorithm) with ``overrides`` (dotted keys; ``env.<param>`` for the env)."""
+def resolve_config(env: str | Environment, algo_name: str, overrides: dict | None = None) -> dict:
+    """The full configuration of (env, algorithm) with ``overrides`` (dotted keys; ``env.<param>`` for the env).
+
+    ``env`` is a registered name or an environment object (its current parameters are taken)."""
     algo = algorithm(algo_name)
-    env_defaults = env_class(env_name)().parameters()
+    env_defaults = env_class(env)().parameters() if isinstance(env, str) else env.parameters()
     defaults = {k: p.default for k, p in PARAMETERS.items()}
     defaults.update(algo.preset)
     defaults.update({f"env.{k}": v for k, v in env_defaults.items()})
@@ -91,13 +105,10 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
     """
     overrides = dict(overrides or {})
     overrides.update({k.replace("__", "."): v for k, v in kw_overrides.items()})
-    env_name = env if isinstance(env, str) else env.name
-    if not isinstance(env, str):
-        if any(k.startswith("env.") for k in overrides):
-            raise ConfigError("env.* parameters go to make_env when an environment object is given")
-        overrides.update({f"env.{k}": v for k, v in env.parameters().items()})
-    config = resolve_config(env_name, algo_name, overrides)
+    if not isinstance(env, str) and any(k.startswith("env.") for k in overrides):
+        raise ConfigError("env.* parameters go to make_env when an environment object is given")
+    config = resolve_config(env, algo_name, overrides)
     if isinstance(env, str):
-        env = make_env_from(env_name, config)
+        env = make_env_from(env, config)
     seed = coerce("seed", seed, 0)
     return Learner(env, algorithm(algo_name).strategies(config), config, seed)

@@ -52,6 +52,8 @@ PARAMETERS: dict[str, Param] = {
     "explore.neighbours": _p(8, "k: nearest reached outcomes compared with the length penalty when choosing a means", _at_least(1)),
     "explore.random_rate": _p(0.1, "probability that action exploration tries a random compound action instead of the perturbed best one", _unit()),
     "explore.max_primitives": _p(1, "longest compound action (number of primitives) the learner builds", _at_least(1)),
+    "procedure.length": _p(2, "number of subgoals of a procedure (IM-PB, SGIM-PB)", _at_least(2)),
+    "procedure.noise": _p(0.05, "sigma of the Gaussian noise on a known procedure's subgoals (normalised units)", _at_least(0.0)),
     "interest.split_threshold": _p(50, "a region holding more goals than this splits in two", _at_least(2)),
     "interest.window": _p(20, "progress of a region is measured on its last `window` competences", _at_least(2)),
     "interest.candidate_cuts": _p(9, "cuts tried per dimension when a region splits (at evenly spaced quantiles)", _at_least(1)),

@@ -2,7 +2,7 @@
 
     loop
       sigma, T, w_g <- select strategy, task and goal      (interest map R)
-      a             <- sigma.attempt(w_g)                   (compound action)
+      a             <- sigma.attempt(w_g)                   (compound action, maybe via a procedure)
       w             <- environment.execute(a)               (every outcome space)
       comp(w_g)     <- competence(d(w_g, w_T))
       D             <- D + episode                          (memory, NN inverse models)
@@ -24,6 +24,7 @@ from .competence import competence, normalised_distance
 from .envs.base import Environment
 from .interest import InterestMap
 from .memory import Memory
+from .procedures import Means, Resolver
 from .strategies import Strategy
 
 
@@ -44,7 +45,8 @@ class Learner:
         self.rng_select, self.rng_explore = np.random.default_rng(ss[0]), np.random.default_rng(ss[1])
         env.reset(seed=int(ss[2].generate_state(1)[0]))
         self.max_primitives = int(config["explore.max_primitives"])
-        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, list(self.strategies))
+        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, list(self.strategies),
+                             procedure_length=int(config.get("procedure.length", 2)))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
         self.interest: InterestMap | None = None
@@ -64,6 +66,7 @@ class Learner:
         self.k = int(config["explore.neighbours"])
         self.gamma = float(config["competence.gamma"])
         self.scale = float(config["competence.scale"])
+        self.resolver = Resolver(self.memory, self.k, self.gamma)
         self.episode = 0
 
     # ------------------------------------------------------------------ the loop
@@ -80,7 +83,7 @@ class Learner:
         self.memory.add(attempt.actions, obs.outcomes, obs.changed, strategy=self._code[strategy.name],  # line 5
                         task=self._task_code.get(task, -1),
                         goal=None if goal is None else self.env.outcome_spaces[task].denormalise(goal),
-                        competence=comp)
+                        competence=comp, procedure=attempt.procedure)
         if task is not None:
             self.interest.update(strategy.name, task, goal, comp)                # line 6
         self.episode += 1
@@ -106,8 +109,12 @@ class Learner:
         cost d * gamma^n among its k nearest outcomes.  Returns (episode ids, costs, distances)."""
         return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives)
 
+    def exploit_means(self, task: str, goals: np.ndarray) -> list[Means | None]:
+        """Test phase: for each raw goal of ``task``, the cheaper of the best known action and the best
+        known procedure (re-resolved), by predicted cost d * gamma^n; None when nothing is known."""
+        space = self.env.outcome_spaces[task]
+        return [self.resolver.resolve(task, u, self.max_primitives) for u in space.normalise(np.atleast_2d(goals))]
+
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""
-        space = self.env.outcome_spaces[task]
-        ids, _, _ = self.best_actions(task, space.normalise(np.atleast_2d(goals)))
-        return [self.memory.compound(int(i)) if i >= 0 else None for i in ids]
+        return [None if m is None else m.actions for m in self.exploit_means(task, goals)]

@@ -1,7 +1,7 @@
 """Evaluation: exploitation on fixed test goals (DESIGN.md section 5).
 
-For every test goal w of every space the learner gives its best means (no
-noise, no learning, memory unchanged); the environment executes it from a
+For every test goal w of every space the learner gives its best means, an
+action or a procedure (no noise, no learning, memory unchanged); the environment executes it from a
 reset and the normalised distance d(w, reached) is recorded (see
 :mod:`sgim.competence`).  A space with no known means is judged on the
 outcome of doing nothing (``env.observe()`` after a reset).
@@ -15,16 +15,21 @@ import numpy as np
 
 from ..competence import normalised_distance, raw_distance
 from ..envs import Environment
+from ..hierarchy import procedure_pairs
 
 
 @dataclass(frozen=True)
 class SpaceScore:
-    """Test result of one space: mean and std of normalised distances, mean raw distance, mean primitives used."""
+    """Test result of one space: mean and std of normalised distances, mean raw distance, mean number of
+    primitives used, the share of goals solved through a procedure, and that share per pair of subgoal
+    spaces (the learned hierarchy, :mod:`sgim.hierarchy`)."""
 
     error: float
     error_std: float
     error_raw: float
     n_primitives: float
+    procedure_share: float
+    procedure_pairs: dict
 
 
 def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = None) -> dict[str, SpaceScore]:
@@ -35,15 +40,18 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
         space = env.outcome_spaces[space_name]
         reached = np.empty_like(g)
         lengths = np.zeros(len(g))
-        for i, means in enumerate(learner.exploit(space_name, g)):
+        by_procedure = np.zeros(len(g), dtype=bool)
+        all_means = learner.exploit_means(space_name, g)
+        for i, means in enumerate(all_means):
             env.reset()
             if means is None:
                 obs = env.observe()
             else:
-                obs = env.execute(means)
-                lengths[i] = len(means)
+                obs = env.execute(means.actions)
+                lengths[i] = len(means.actions)
+                by_procedure[i] = means.procedure is not None
             reached[i] = obs.outcomes[space_name]
         d = normalised_distance(space, g, reached)
-        scores[space_name] = SpaceScore(float(d.mean()), float(d.std()),
-                                        float(raw_distance(space, g, reached).mean()), float(lengths.mean()))
+        scores[space_name] = SpaceScore(float(d.mean()), float(d.std()), float(raw_distance(space, g, reached).mean()),
+                                        float(lengths.mean()), float(by_procedure.mean()), procedure_pairs(all_means))
     return scores

@@ -2,10 +2,15 @@
 
     OUT/config.toml          the fully resolved configuration (rerun with `sgim run --config`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
-                             reached (outcome in the goal's space, null if none), n_primitives, competence
-    OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std, error_raw
-    OUT/summary.json         env, algorithm, seed, episodes, timings, final errors
+                             reached (outcome in the goal's space, null if none), n_primitives,
+                             competence, procedure (subgoal spaces) and subgoals (null if none)
+    OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std,
+                             error_raw, n_primitives, procedure_share
+    OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test sequence
+                             length, strategy shares, learned hierarchy
     OUT/learning_curves.png  test error per space against episodes
+    OUT/strategies.png       share of each strategy per task over the run
+    OUT/hierarchy.png        the learned hierarchy (when the algorithm uses procedures)
 
 An existing non-empty OUT is never overwritten.  Every file is written atomically.
 """
@@ -25,6 +30,7 @@ from ..algorithms import algorithm, make_env_from, resolve_config
 from ..config import ConfigError, to_toml
 from ..envs import env_class
 from ..evaluation import evaluate, load
+from ..hierarchy import strategy_share
 from ..learner import Learner
 from .files import atomic_path, write_json, write_text
 
@@ -79,7 +85,8 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
     run_table = {"env": env, "algorithm": algo, "seed": int(seed), "episodes": int(episodes), "eval_every": int(eval_every)}
     write_text(out / "config.toml", to_toml({"run": run_table, "parameters": config}))
 
-    rows: list[tuple[int, str, float, float, float]] = []
+    rows: list[tuple] = []
+    scores = {}
     t_eval = 0.0
     t0 = time.perf_counter()
     for target in eval_points(episodes, eval_every):
@@ -88,8 +95,9 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
             if progress is not None:
                 progress(learner.episode, episodes)
         te = time.perf_counter()
-        for space, s in evaluate(learner, goals, eval_env).items():
-            rows.append((learner.episode, space, s.error, s.error_std, s.error_raw))
+        scores = evaluate(learner, goals, eval_env)
+        for space, s in scores.items():
+            rows.append((learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives, s.procedure_share))
         t_eval += time.perf_counter() - te
     wall = time.perf_counter() - t0
 
@@ -99,6 +107,8 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         "error": pa.array([r[2] for r in rows], pa.float64()),
         "error_std": pa.array([r[3] for r in rows], pa.float64()),
         "error_raw": pa.array([r[4] for r in rows], pa.float64()),
+        "n_primitives": pa.array([r[5] for r in rows], pa.float64()),
+        "procedure_share": pa.array([r[6] for r in rows], pa.float64()),
     })
     write_parquet(out / "episodes.parquet", episodes_table(learner))
     write_parquet(out / "metrics.parquet", metrics)
@@ -112,11 +122,21 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         "episodes_per_s": round(episodes / train, 1) if train > 0 else None,
         "final_error": {r[1]: r[2] for r in last},
         "final_error_raw": {r[1]: r[4] for r in last},
+        "test_sequence_length": {r[1]: r[5] for r in last},
+        "test_procedure_share": {r[1]: r[6] for r in last},
+        "strategy_share": strategy_share(learner.memory),
     }
+    uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
+    if uses_procedures:
+        summary["hierarchy"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
     write_json(out / "summary.json", summary)
-    from ..report.plots import learning_curves
+    from ..report.plots import hierarchy_graph, learning_curves, strategy_shares
 
-    learning_curves(metrics, out / "learning_curves.png", title=f"{algo} on {env}, seed {seed}")
+    title = f"{algo} on {env}, seed {seed}"
+    learning_curves(metrics, out / "learning_curves.png", title=title)
+    strategy_shares(learner.memory, out / "strategies.png", title=title)
+    if uses_procedures:
+        hierarchy_graph(summary["hierarchy"], list(env_obj.outcome_spaces), out / "hierarchy.png", title=title)
     return RunResult(out, summary, metrics)
 
 
@@ -153,6 +173,8 @@ def episodes_table(learner: Learner) -> pa.Table:
     teacher_col = pa.DictionaryArray.from_arrays(pa.array(np.maximum(teacher, 0), mask=teacher < 0),
                                                  pa.array(m.teacher_names or [""], pa.string()))
     comp = m.competence[:n]
+    codes = m.procedure_spaces[:n]
+    has_proc = codes[:, 0] >= 0
     return pa.table({
         "episode": pa.array(np.arange(n), pa.int64()),
         "strategy": strategy.cast(pa.string()),
@@ -162,4 +184,20 @@ def episodes_table(learner: Learner) -> pa.Table:
         "reached": _ragged(reached, dims, has_task & ~np.isnan(reached).all(axis=1)),
         "n_primitives": pa.array(m.n_primitives[:n], pa.int16()),
         "competence": pa.array(comp, pa.float64(), mask=np.isnan(comp)),
+        **procedure_columns(m, codes, has_proc),
     })
+
+
+def procedure_columns(m, codes: np.ndarray, has_proc: np.ndarray) -> dict[str, pa.Array]:
+    """``procedure``: list<string> of subgoal spaces; ``subgoals``: list<list<float64>>; null without a procedure."""
+    n, L = codes.shape
+    valid = codes >= 0
+    counts = valid.sum(axis=1)
+    offsets = pa.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32))
+    names = pa.array(np.asarray(m.names, dtype=object)[codes[valid]].tolist(), pa.string())
+    dims = np.array([m.spaces[k].dim for k in m.names])[codes[valid]]
+    goals = m.procedure_goals[:n][valid]
+    inner = _ragged(goals, dims, np.ones(len(dims), dtype=bool))
+    mask = pa.array(~has_proc)
+    return {"procedure": pa.ListArray.from_arrays(offsets, names, mask=mask),
+            "subgoals": pa.ListArray.from_arrays(offsets, inner, mask=mask)}

@@ -2,11 +2,15 @@
 
 Per episode: the compound action [a_1 .. a_n], the outcome reached in every
 outcome space and whether it changed, the strategy, teacher, task and goal,
-and the goal's competence.  Columns are preallocated numpy arrays that double
+the procedure (subgoal spaces and subgoals) if one was executed, and the
+goal's competence.  Columns are preallocated numpy arrays that double
 when full (no per-episode ``np.append``).  Each outcome space has an exact
 nearest-neighbour index (:class:`~sgim.memory.index.NNIndex`) over the
 normalised outcomes of the episodes that changed it: this is the inverse
-model L_T of the action level, "which known action reached closest".
+model L_T of the action level, "which known action reached closest".  A
+second index per space holds only the episodes executed through a procedure
+whose subgoals lie in other spaces: the procedure inverse model, "which known
+procedure reached closest" (a procedure is a decomposition into *other* tasks).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..competence import length_cost
+from ..procedures import Procedure
 from ..spaces import OutcomeSpace
 from .index import NNIndex
 
@@ -22,7 +27,7 @@ class Memory:
     """Preallocated, growing columns of episodes with one NN index per outcome space."""
 
     def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
-                 strategies: list[str], capacity: int = 1024) -> None:
+                 strategies: list[str], capacity: int = 1024, procedure_length: int = 2) -> None:
         self.spaces = dict(spaces)
         self.names = list(spaces)
         self.strategy_names = list(strategies)
@@ -39,9 +44,14 @@ class Memory:
         self.task = np.full(cap, -1, dtype=np.int16)
         self.goal = np.full((cap, self.goal_dim), np.nan)
         self.competence = np.full(cap, np.nan)
+        self.procedure_length = int(procedure_length)
+        self.procedure_spaces = np.full((cap, self.procedure_length), -1, dtype=np.int16)
+        self.procedure_goals = np.full((cap, self.procedure_length, self.goal_dim), np.nan)
         self.outcomes = {k: np.full((cap, s.dim), np.nan) for k, s in spaces.items()}
         self.changed = {k: np.zeros(cap, dtype=bool) for k in spaces}
         self.index = {k: NNIndex(s.dim) for k, s in spaces.items()}
+        self.procedure_index = {k: NNIndex(s.dim) for k, s in spaces.items()}
+        self._space_code = {k: i for i, k in enumerate(self.names)}
 
     def __len__(self) -> int:
         return self.n
@@ -65,12 +75,14 @@ class Memory:
         self.task = grown(self.task, -1)
         self.goal = grown(self.goal, np.nan)
         self.competence = grown(self.competence, np.nan)
+        self.procedure_spaces = grown(self.procedure_spaces, -1)
+        self.procedure_goals = grown(self.procedure_goals, np.nan)
         self.outcomes = {k: grown(v, np.nan) for k, v in self.outcomes.items()}
         self.changed = {k: grown(v, False) for k, v in self.changed.items()}
 
     def add(self, actions: np.ndarray, outcomes: dict[str, np.ndarray], changed: dict[str, bool], *,
             strategy: int, task: int = -1, goal: np.ndarray | None = None, competence: float = np.nan,
-            teacher: int = -1) -> int:
+            teacher: int = -1, procedure: Procedure | None = None) -> int:
         """Record one episode; returns its id (the episode number, from 0)."""
         if self.n == self.capacity:
             self._grow()
@@ -86,13 +98,41 @@ class Memory:
         if goal is not None:
             self.goal[i, : len(goal)] = goal
         self.competence[i] = competence
+        if procedure is not None:
+            if len(procedure) > self.procedure_length:
+                raise ValueError(f"a procedure of {len(procedure)} subgoals exceeds procedure.length = {self.procedure_length}")
+            for j, (name, g) in enumerate(zip(procedure.spaces, procedure.goals)):
+                self.procedure_spaces[i, j] = self._space_code[name]
+                self.procedure_goals[i, j, : len(g)] = g
         for k, space in self.spaces.items():
             self.outcomes[k][i] = outcomes[k]
             if changed[k]:
                 self.changed[k][i] = True
-                self.index[k].add(space.normalise(outcomes[k]), i)
+                u = space.normalise(outcomes[k])
+                self.index[k].add(u, i)
+                if procedure is not None and k not in procedure.spaces:
+                    self.procedure_index[k].add(u, i)
         self.n += 1
         return i
+
+    def procedure(self, i: int) -> Procedure | None:
+        """The procedure executed at episode ``i``, or None."""
+        codes = self.procedure_spaces[i]
+        codes = codes[codes >= 0]
+        if codes.size == 0:
+            return None
+        names = tuple(self.names[c] for c in codes)
+        goals = tuple(self.procedure_goals[i, j, : self.spaces[n].dim].copy() for j, n in enumerate(names))
+        return Procedure(names, goals)
+
+    def best_procedure(self, space: str, goal_u: np.ndarray, k: int, gamma: float) -> tuple[int, float] | None:
+        """Among the k procedure episodes nearest the normalised goal in ``space``, the one of least
+        d * gamma^n: (episode id, its distance d), or None when no procedure reached ``space``."""
+        d, ids = self.procedure_index[space].query(goal_u, k)
+        if d.shape[1] == 0:
+            return None
+        j = int(np.argmin(length_cost(d[0], self.n_primitives[ids[0]], gamma)))
+        return int(ids[0, j]), float(d[0, j])
 
     def compound(self, i: int) -> np.ndarray:
         """The compound action of episode ``i`` as an (n, p) array (a copy)."""

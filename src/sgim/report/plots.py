@@ -38,3 +38,89 @@ def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
     fig.suptitle(title + "\nline: mean over test goals, band: +- std", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def strategy_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
+    """One panel per task: the share of each strategy among the task's episodes, per window of episodes."""
+    plt = _pyplot()
+    n = memory.n
+    names = memory.names
+    tasks = [t for t in range(len(names)) if (memory.task[:n] == t).any()]
+    if not tasks:
+        tasks = []
+    window = window or max(100, n // 25)
+    edges = np.arange(0, n + window, window)
+    cols = max(1, min(3, len(tasks)))
+    rows = max(1, int(np.ceil(len(tasks) / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False, sharex=True, sharey=True)
+    colours = plt.get_cmap("tab10")
+    for ax, t in zip(axes.flat, tasks):
+        sel = memory.task[:n] == t
+        episodes = np.flatnonzero(sel)
+        strategies = memory.strategy[:n][sel]
+        centres = 0.5 * (edges[:-1] + edges[1:])
+        for s, sname in enumerate(memory.strategy_names):
+            counts = np.histogram(episodes[strategies == s], edges)[0]
+            totals = np.histogram(episodes, edges)[0]
+            share = np.where(totals > 0, counts / np.maximum(totals, 1), np.nan)
+            ax.plot(centres[: len(share)], share, "-", color=colours(s), label=sname)
+        ax.set_title(names[t])
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(tasks):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("episode")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("share of the task's episodes")
+    if tasks:
+        axes.flat[0].legend(fontsize=7, loc="upper right")
+    fig.suptitle((title + "\n" if title else "") + f"strategy chosen per task (windows of {window} episodes)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def hierarchy_graph(hierarchy: dict[str, dict[str, float]], spaces: list[str], path: Path, title: str = "",
+                    min_share: float = 0.1) -> Path:
+    """The learned hierarchy H: an arrow task -> space for each space of a procedure pair holding at least
+    ``min_share`` of the task's good procedures; width and label give the share.  Tasks are laid out by
+    level: a task sits above the spaces it uses."""
+    import networkx as nx
+
+    plt = _pyplot()
+    g = nx.DiGraph()
+    g.add_nodes_from(spaces)
+    weight: dict[tuple[str, str], float] = {}
+    for task, pairs in hierarchy.items():
+        for pair, share in pairs.items():
+            if share < min_share:
+                continue
+            for used in dict.fromkeys(pair.split(",")):
+                weight[(task, used)] = weight.get((task, used), 0.0) + share
+    for (a, b), w in weight.items():
+        if a != b:
+            g.add_edge(a, b, weight=w)
+    level = {}
+    dag = g.copy()
+    while not nx.is_directed_acyclic_graph(dag):
+        cycle = nx.find_cycle(dag)
+        a, b = min(cycle, key=lambda e: dag.edges[e]["weight"])
+        dag.remove_edge(a, b)
+    for node in reversed(list(nx.topological_sort(dag))):
+        level[node] = 1 + max((level[s] for s in dag.successors(node)), default=-1)
+    for node in g.nodes:
+        g.nodes[node]["level"] = level.get(node, 0)
+    pos = nx.multipartite_layout(g, subset_key="level", align="horizontal")
+    fig, ax = plt.subplots(figsize=(7, 5))
+    widths = [1 + 4 * g.edges[e]["weight"] for e in g.edges]
+    nx.draw_networkx_nodes(g, pos, ax=ax, node_color="#deebf7", edgecolors="#3182bd", node_size=2200)
+    nx.draw_networkx_labels(g, pos, ax=ax, font_size=9)
+    nx.draw_networkx_edges(g, pos, ax=ax, width=widths, edge_color="#636363", arrowsize=18, node_size=2200,
+                           connectionstyle="arc3,rad=0.08")
+    nx.draw_networkx_edge_labels(g, pos, ax=ax, font_size=7,
+                                 edge_labels={e: f"{g.edges[e]['weight']:.2f}" for e in g.edges})
+    ax.set_axis_off()
+    ax.set_title((title + "\n" if title else "") +
+                 f"learned hierarchy: task -> spaces of its good procedures (share >= {min_share:g})", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)

@@ -2,6 +2,7 @@
 
 from .action_exploration import ActionExploration, perturb
 from .base import Attempt, Strategy
+from .procedure_babbling import ProcedureBabbling
 from .random_action import RandomAction, random_compound
 
-__all__ = ["ActionExploration", "Attempt", "RandomAction", "Strategy", "perturb", "random_compound"]
+__all__ = ["ActionExploration", "Attempt", "ProcedureBabbling", "RandomAction", "Strategy", "perturb", "random_compound"]

@@ -2,9 +2,11 @@
 
 For a goal w_g of task T: among the k nearest outcomes reached in Omega_T,
 take the episode whose cost d * gamma^n is least, and perturb its compound
-action with Gaussian noise of standard deviation ``noise * (high - low)`` per
-parameter, clipped to the action bounds.  With probability ``random_rate``,
-or when nothing is known in Omega_T yet, try a random compound action instead.
+action (of at most ``max_primitives`` primitives) with Gaussian noise of
+standard deviation ``noise * (high - low)`` per parameter, clipped to the
+action bounds.  With probability ``random_rate``, or when nothing is known in
+Omega_T yet, try a random primitive instead: longer sequences come from
+perturbing known ones and, in IM-PB and SGIM-PB, from procedures.
 """
 
 from __future__ import annotations
@@ -38,4 +40,4 @@ class ActionExploration(Strategy):
             if ids[0] >= 0:
                 base = learner.memory.compound(int(ids[0]))
                 return Attempt(perturb(base, space, self.noise, rng), info={"from_episode": int(ids[0])})
-        return Attempt(random_compound(space, self.max_primitives, rng))
+        return Attempt(random_compound(space, 1, rng))

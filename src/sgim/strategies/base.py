@@ -13,12 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..procedures import Procedure
+
 
 @dataclass
 class Attempt:
     """What a strategy proposes: a compound action, and how it was made."""
 
     actions: np.ndarray
+    procedure: Procedure | None = None
     teacher: str | None = None
     info: dict = field(default_factory=dict)
 
