@@ -28,3 +28,8 @@ test: $(VENV)/.installed-test
 
 clean:
 	rm -rf $(VENV) runs
+
+# Benchmarks (not part of make test): see benchmarks/*.py and benchmarks/results/
+.PHONY: bench-impb
+bench-impb: $(VENV)/.installed
+	$(BIN)/python benchmarks/impb_setup1.py

@@ -72,6 +72,21 @@ def test_im_pb_run_logs_procedures_and_hierarchy(tmp_path):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
 
 
+def test_sgim_pb_run_logs_teachers(tmp_path):
+    out = tmp_path / "s"
+    few = [a for n in ("hand", "pen", "joystick", "drawing", "character") for a in ("--set", f"teacher.{n}_teacher.demos=20")]
+    r = sgim("run", "--env", ENV, "--algo", "sgim-pb", "--episodes", 150, "--eval-every", 150, "--out", out, *few)
+    assert r.returncode == 0, r.stderr
+    ep = pq.read_table(out / "episodes.parquet")
+    teachers = set(ep.column("teacher").drop_null().to_pylist())
+    assert teachers and teachers <= {"hand_teacher", "pen_teacher", "joystick_teacher", "drawing_teacher",
+                                     "character_teacher"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["demonstrations_requested"] == ep.column("teacher").drop_null().length()
+    assert summary["teacher_share"] and set(summary["teacher_share"]) <= set(summary["final_error"])
+    assert (out / "teachers.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_random_run(tmp_path):
     r = sgim("run", "--env", ENV, "--algo", "random", "--episodes", 40, "--eval-every", 40, "--out", tmp_path / "r")
     assert r.returncode == 0, r.stderr
@@ -81,7 +96,7 @@ def test_random_run(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--env", "nope", "--algo", "sagg-riac"], "unknown environment 'nope'; choose one of: arm-pen-joysticks"),
-    (["--env", ENV, "--algo", "nope"], "unknown algorithm 'nope'; choose one of: random, sagg-riac, im-pb"),
+    (["--env", ENV, "--algo", "nope"], "unknown algorithm 'nope'; choose one of: random, sagg-riac, sgim-acts, im-pb, sgim-pb"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "bogus.key=1"], "unknown parameter 'bogus.key'"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=loud"], "explore.noise: expected a float"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=-1"], "explore.noise must be >= 0"),

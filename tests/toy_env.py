@@ -45,3 +45,27 @@ class Registers(Environment):
         out = {"a": self.registers[:1].copy(), "b": self.registers[1:].copy(),
                "t": self.registers.copy() if self.written.all() else np.full(2, np.nan)}
         return Observation(out, {"a": bool(self.written[0]), "b": bool(self.written[1]), "t": bool(self.written.all())})
+
+
+class TaughtRegisters(Registers):
+    """Registers with teachers: an action teacher for a and b, a procedure teacher for t."""
+
+    def demonstrate(self, space, rng):
+        v = rng.random()
+        if space == "a":
+            return np.array([[0.25, v]])
+        if space == "b":
+            return np.array([[0.75, v]])
+        return self.demonstrate_procedure(space, rng)[1]
+
+    def demonstrate_procedure(self, space, rng):
+        from sgim.procedures import Procedure
+
+        if space != "t":
+            raise ValueError(f"no procedure for {space!r}")
+        u, v = rng.random(2)
+        return Procedure(("a", "b"), (np.array([u]), np.array([v]))), np.array([[0.25, u], [0.75, v]])
+
+    def default_teachers(self):
+        return {"registers": {"spaces": ["a", "b"], "kind": "action", "demos": 40, "cost": 5.0},
+                "composer": {"spaces": ["t"], "kind": "procedure", "demos": 40, "cost": 5.0}}

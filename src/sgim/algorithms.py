@@ -9,8 +9,15 @@ name       strategies                                          task set     comp
 =========  ==================================================  ===========  ==================
 random     random compound actions                             none         1..max_primitives
 sagg-riac  goal-directed action exploration, interest regions  static       one primitive
+sgim-acts  SAGG-RIAC + mimicry of each action teacher          static       one primitive
 im-pb      action exploration, procedure babbling              static       procedures
+sgim-pb    IM-PB + mimic an action / emulate a procedure,      static       procedures
+           per teacher
 =========  ==================================================  ===========  ==================
+
+Teachers are the environment's (``env.default_teachers()``), configured by
+``teacher.<name>.*`` keys; their demonstration sets are made from the run's
+seed (``SeedSequence(seed)`` child 3; the learner uses children 0 to 2).
 """
 
 from __future__ import annotations
@@ -18,35 +25,65 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 from .config import PARAMETERS, ConfigError, coerce, resolve
 from .envs import Environment, UnknownNameError, env_class
 from .learner import Learner
-from .strategies import ActionExploration, ProcedureBabbling, RandomAction, Strategy
+from .strategies import (ActionExploration, EmulateProcedure, MimicAction, ProcedureBabbling, RandomAction,
+                         Strategy)
+from .teachers import build_teachers, check_teachers, teacher_keys
 
 
 @dataclass(frozen=True)
 class Algorithm:
     name: str
     description: str
-    strategies: Callable[[dict], list[Strategy]]
+    strategies: Callable[[dict, Environment, int], list[Strategy]]
     preset: dict = field(default_factory=dict)
 
 
-def _random(c: dict) -> list[Strategy]:
+def teacher_rng(seed: int) -> np.random.Generator:
+    """The generator of the teachers' demonstration sets: child 3 of the run's SeedSequence."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
+
+
+def _teachers(c: dict, env: Environment, seed: int, kinds: tuple[str, ...]):
+    declared = check_teachers(c, env.outcome_spaces)
+    return build_teachers(type(env)(**env.parameters()), declared, kinds, teacher_rng(seed))
+
+
+def _random(c: dict, env: Environment, seed: int) -> list[Strategy]:
     return [RandomAction(c["explore.max_primitives"])]
 
 
-def _sagg_riac(c: dict) -> list[Strategy]:
+def _sagg_riac(c: dict, env: Environment, seed: int) -> list[Strategy]:
     return [ActionExploration(c["explore.noise"], c["explore.random_rate"], c["explore.max_primitives"])]
 
 
-def _im_pb(c: dict) -> list[Strategy]:
+def _sgim_acts(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    mimicry = [MimicAction(t, c["explore.noise"], c["explore.max_primitives"])
+               for t in _teachers(c, env, seed, ("action",))]
+    return _sagg_riac(c, env, seed) + mimicry
+
+
+def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
     try:
         procedure = ProcedureBabbling(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
     except ValueError as e:
         raise ConfigError(str(e)) from None
     # as in IM-PB: the action strategy explores primitives (SAGG-RIAC); sequences come from procedures
     return [ActionExploration(c["explore.noise"], c["explore.random_rate"], 1), procedure]
+
+
+def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    social: list[Strategy] = []
+    for t in _teachers(c, env, seed, ("action", "procedure")):
+        if t.kind == "action":
+            social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
+        else:
+            social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
+    return _im_pb(c, env, seed) + social
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -56,8 +93,12 @@ ALGORITHMS: dict[str, Algorithm] = {
                   _random, {"explore.max_primitives": 4}),
         Algorithm("sagg-riac", "SAGG-RIAC: goal babbling by interest regions, perturbed best known primitive",
                   _sagg_riac, {"explore.max_primitives": 1}),
+        Algorithm("sgim-acts", "SGIM-ACTS: SAGG-RIAC + choosing when and which action teacher to mimic",
+                  _sgim_acts, {"explore.max_primitives": 1}),
         Algorithm("im-pb", "IM-PB: interest-driven choice of action exploration or procedure babbling per task",
                   _im_pb, {"explore.max_primitives": 4}),
+        Algorithm("sgim-pb", "SGIM-PB: IM-PB + choosing who, what (action or procedure) and when to imitate",
+                  _sgim_pb, {"explore.max_primitives": 4}),
     ]
 }
 
@@ -74,10 +115,11 @@ def resolve_config(env: str | Environment, algo_name: str, overrides: dict | Non
 
     ``env`` is a registered name or an environment object (its current parameters are taken)."""
     algo = algorithm(algo_name)
-    env_defaults = env_class(env)().parameters() if isinstance(env, str) else env.parameters()
+    env_obj = env_class(env)() if isinstance(env, str) else env
     defaults = {k: p.default for k, p in PARAMETERS.items()}
     defaults.update(algo.preset)
-    defaults.update({f"env.{k}": v for k, v in env_defaults.items()})
+    defaults.update({f"env.{k}": v for k, v in env_obj.parameters().items()})
+    defaults.update(teacher_keys(env_obj))
     config = resolve(defaults, dict(overrides or {}))
     total = config["interest.p_interest"] + config["interest.p_random"] + config["interest.p_poor"]
     if abs(total - 1) > 1e-9:
@@ -110,5 +152,9 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
     config = resolve_config(env, algo_name, overrides)
     if isinstance(env, str):
         env = make_env_from(env, config)
-    seed = coerce("seed", seed, 0)
-    return Learner(env, algorithm(algo_name).strategies(config), config, seed)
+    return build_learner(algo_name, env, config, coerce("seed", seed, 0))
+
+
+def build_learner(algo_name: str, env: Environment, config: dict, seed: int) -> Learner:
+    """The learner of algorithm ``algo_name`` with a resolved ``config`` on ``env``."""
+    return Learner(env, algorithm(algo_name).strategies(config, env, seed), config, seed)

@@ -89,6 +89,10 @@ def coerce(key: str, value: Any, default: Any) -> Any:
         if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
             return float(value)
     elif kind in (list, tuple):
+        if default and all(isinstance(d, str) for d in default) and isinstance(value, (list, tuple)):
+            if all(isinstance(v, str) for v in value):
+                return list(value)
+            raise ConfigError(f"{key}: expected a list of names, got {value!r}")
         if isinstance(value, (list, tuple)) and len(value) == len(default):
             return [coerce(f"{key}[{i}]", v, d) for i, (v, d) in enumerate(zip(value, default))]
         raise ConfigError(f"{key}: expected a list of {len(default)} values like {list(default)}, got {value!r}")

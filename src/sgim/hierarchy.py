@@ -1,4 +1,4 @@
-"""The learned task hierarchy H and the strategy statistics of a run.
+"""The learned task hierarchy H.
 
 H is a directed graph from each task to the outcome spaces its procedures
 use (paper section 3.1).  Every task may use every pair of other spaces at
@@ -30,17 +30,3 @@ def learned_hierarchy(learner, goals: dict[str, np.ndarray]) -> dict[str, dict[s
     """H over the given goals per task (see the module docstring); tasks solved without procedures are omitted."""
     out = {task: procedure_pairs(learner.exploit_means(task, g)) for task, g in goals.items()}
     return {k: v for k, v in out.items() if v}
-
-
-def strategy_share(memory) -> dict[str, dict[str, float]]:
-    """{task: {strategy: fraction of the task's episodes}} over the whole run."""
-    n = memory.n
-    out: dict[str, dict[str, float]] = {}
-    for t, name in enumerate(memory.names):
-        rows = memory.task[:n] == t
-        total = int(rows.sum())
-        if total == 0:
-            continue
-        counts = np.bincount(memory.strategy[:n][rows], minlength=len(memory.strategy_names))
-        out[name] = {s: float(c) / total for s, c in zip(memory.strategy_names, counts)}
-    return out

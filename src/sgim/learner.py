@@ -45,8 +45,10 @@ class Learner:
         self.rng_select, self.rng_explore = np.random.default_rng(ss[0]), np.random.default_rng(ss[1])
         env.reset(seed=int(ss[2].generate_state(1)[0]))
         self.max_primitives = int(config["explore.max_primitives"])
-        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, list(self.strategies),
+        kinds = list(dict.fromkeys(s.kind for s in strategies))
+        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, kinds,
                              procedure_length=int(config.get("procedure.length", 2)))
+        self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
         self.interest: InterestMap | None = None
@@ -61,7 +63,8 @@ class Learner:
                 self.interest.add_task(task, env.outcome_spaces[task].dim,
                                        [s.name for s in goal_strategies if s.applies_to(task)])
         self._goalless = [s for s in strategies if not s.needs_goal]
-        self._code = {name: i for i, name in enumerate(self.strategies)}
+        self._code = {s.name: kinds.index(s.kind) for s in strategies}
+        self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
         self._task_code = {name: i for i, name in enumerate(self.memory.names)}
         self.k = int(config["explore.neighbours"])
         self.gamma = float(config["competence.gamma"])
@@ -83,7 +86,8 @@ class Learner:
         self.memory.add(attempt.actions, obs.outcomes, obs.changed, strategy=self._code[strategy.name],  # line 5
                         task=self._task_code.get(task, -1),
                         goal=None if goal is None else self.env.outcome_spaces[task].denormalise(goal),
-                        competence=comp, procedure=attempt.procedure)
+                        competence=comp, procedure=attempt.procedure,
+                        teacher=self._teacher_code.get(attempt.teacher, -1))
         if task is not None:
             self.interest.update(strategy.name, task, goal, comp)                # line 6
         self.episode += 1
@@ -110,10 +114,15 @@ class Learner:
         return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives)
 
     def exploit_means(self, task: str, goals: np.ndarray) -> list[Means | None]:
-        """Test phase: for each raw goal of ``task``, the cheaper of the best known action and the best
-        known procedure (re-resolved), by predicted cost d * gamma^n; None when nothing is known."""
+        """Test phase: for each raw goal of ``task``, the known means of least cost d * gamma^n, without
+        noise; None when nothing is known.
+
+        Every executed procedure left its compound action and outcomes in memory, so the best known
+        procedure *as executed* is one of the candidates; a means is credited to the procedure that
+        recorded it.  Procedures are not re-resolved here: a re-resolved procedure's outcome is a
+        guess, a recorded one is known."""
         space = self.env.outcome_spaces[task]
-        return [self.resolver.resolve(task, u, self.max_primitives) for u in space.normalise(np.atleast_2d(goals))]
+        return [self.resolver.best_action(task, u, self.max_primitives) for u in space.normalise(np.atleast_2d(goals))]
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""

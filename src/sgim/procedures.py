@@ -61,6 +61,13 @@ class Procedure:
         return ",".join(self.spaces)
 
 
+def perturb_procedure(procedure: Procedure, spaces: dict, noise: float, rng: np.random.Generator) -> Procedure:
+    """The same spaces, each subgoal moved by N(0, noise^2) in normalised units and clipped to the box."""
+    goals = tuple(spaces[n].denormalise(np.clip(spaces[n].normalise(g) + rng.normal(0.0, noise, g.size), 0.0, 1.0))
+                  for n, g in zip(procedure.spaces, procedure.goals))
+    return Procedure(procedure.spaces, goals)
+
+
 @dataclass
 class Means:
     """How the learner reaches a goal: a compound action, its predicted cost, and the procedure it comes
@@ -110,7 +117,7 @@ class Resolver:
             actions = self.execute(procedure, budget)
             if actions is not None:
                 cost = float(length_cost(d, len(actions), self.gamma))
-                if action is None or cost <= action.cost:
+                if action is None or cost < action.cost:
                     return Means(actions, cost, procedure)
         return action
 

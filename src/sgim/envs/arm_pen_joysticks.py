@@ -183,6 +183,32 @@ class ArmPenJoysticks(Environment):
             return np.array([knob(0, [x, 0.0]), knob(1, [0.0, y])])
         raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(_SPACES)}")
 
+    def demonstrate_procedure(self, space: str, rng: np.random.Generator):
+        """drawing from a to b: (pen at a, pen at b); character at (x, y): (joystick 1 at (x, 0), joystick 2 at (0, y))."""
+        from ..procedures import Procedure
+
+        if space == "drawing":
+            actions = self.demonstrate("drawing", rng)
+            a, b = self.arm.hand(self.arm.joints(actions[0, 3:])), self.arm.hand(self.arm.joints(actions[1, 3:]))
+            return Procedure(("pen", "pen"), (a, b)), actions
+        if space == "character":
+            actions = self.demonstrate("character", rng)
+            tilt = [(self.arm.hand(self.arm.joints(actions[j, 3:])) - self.bases[j]) / self.joystick_range
+                    for j in range(2)]
+            return Procedure(("joystick1", "joystick2"), (tilt[0], tilt[1])), actions
+        return super().demonstrate_procedure(space, rng)
+
+    def default_teachers(self) -> dict[str, dict]:
+        """Action teachers for the simple tasks, procedure teachers for drawing and character (5x the cost of
+        autonomous exploration, 200 demonstrations per space)."""
+        return {
+            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
+            "pen_teacher": {"spaces": ["pen"], "kind": "action", "demos": 200, "cost": 5.0},
+            "joystick_teacher": {"spaces": ["joystick1", "joystick2"], "kind": "action", "demos": 200, "cost": 5.0},
+            "drawing_teacher": {"spaces": ["drawing"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "character_teacher": {"spaces": ["character"], "kind": "procedure", "demos": 200, "cost": 5.0},
+        }
+
     # ---------------------------------------------------------------- internals
     def _primitive(self, a: np.ndarray, trace: dict) -> None:
         q_via, q_end = self.arm.joints(a[:3]), self.arm.joints(a[3:])

@@ -84,6 +84,17 @@ class Environment(ABC):
         environment's own solver: used for test goals and teachers)."""
         raise NotImplementedError(f"{type(self).__name__} has no scripted solver")
 
+    def demonstrate_procedure(self, space: str, rng: np.random.Generator):
+        """A scripted decomposition of a random reachable goal of ``space``: ``(Procedure, actions)``, the
+        subgoals and the compound action that realises them (for procedure teachers).  ValueError for a
+        space the environment does not decompose."""
+        raise ValueError(f"{type(self).__name__} has no scripted procedure for {space!r}")
+
+    def default_teachers(self) -> dict[str, dict]:
+        """The teachers of this environment: {name: {"spaces": [...], "kind": "action" | "procedure",
+        "demos": int, "cost": float}} (see :mod:`sgim.teachers`)."""
+        return {}
+
     def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
         """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
         raise NotImplementedError(f"{type(self).__name__} does not render")

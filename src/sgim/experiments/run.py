@@ -7,10 +7,12 @@
     OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std,
                              error_raw, n_primitives, procedure_share
     OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test sequence
-                             length, strategy shares, learned hierarchy
+                             length, strategy shares, learned hierarchy, teacher shares and
+                             demonstrations requested
     OUT/learning_curves.png  test error per space against episodes
     OUT/strategies.png       share of each strategy per task over the run
     OUT/hierarchy.png        the learned hierarchy (when the algorithm uses procedures)
+    OUT/teachers.png         share of each teacher per task over the run (when there are teachers)
 
 An existing non-empty OUT is never overwritten.  Every file is written atomically.
 """
@@ -26,11 +28,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..algorithms import algorithm, make_env_from, resolve_config
+from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
 from ..config import ConfigError, to_toml
 from ..envs import env_class
 from ..evaluation import evaluate, load
-from ..hierarchy import strategy_share
+from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from .files import atomic_path, write_json, write_text
 
@@ -78,7 +80,7 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
     check_out(out)
     config = resolve_config(env, algo, overrides)
     env_obj = make_env_from(env, config)
-    learner = Learner(env_obj, algorithm(algo).strategies(config), config, seed)
+    learner = build_learner(algo, env_obj, config, seed)
     goals = load(env)
     eval_env = make_env_from(env, config)
     out.mkdir(parents=True, exist_ok=True)
@@ -126,15 +128,20 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         "test_procedure_share": {r[1]: r[6] for r in last},
         "strategy_share": strategy_share(learner.memory),
     }
+    if learner.memory.teacher_names:
+        summary["teacher_share"] = teacher_share(learner.memory)
+        summary["demonstrations_requested"] = int((learner.memory.teacher[: learner.memory.n] >= 0).sum())
     uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
     if uses_procedures:
         summary["hierarchy"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
     write_json(out / "summary.json", summary)
-    from ..report.plots import hierarchy_graph, learning_curves, strategy_shares
+    from ..report.plots import hierarchy_graph, learning_curves, strategy_shares, teacher_shares
 
     title = f"{algo} on {env}, seed {seed}"
     learning_curves(metrics, out / "learning_curves.png", title=title)
     strategy_shares(learner.memory, out / "strategies.png", title=title)
+    if learner.memory.teacher_names:
+        teacher_shares(learner.memory, out / "teachers.png", title=title)
     if uses_procedures:
         hierarchy_graph(summary["hierarchy"], list(env_obj.outcome_spaces), out / "hierarchy.png", title=title)
     return RunResult(out, summary, metrics)

@@ -40,16 +40,16 @@ def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
     return save_figure(fig, path)
 
 
-def strategy_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
-    """One panel per task: the share of each strategy among the task's episodes, per window of episodes."""
+def _shares_over_time(memory, codes: np.ndarray, labels: list[str], path: Path, title: str, what: str,
+                      window: int | None) -> Path:
+    """One panel per task: the share of each label (code) among the task's episodes, per window of episodes."""
     plt = _pyplot()
     n = memory.n
     names = memory.names
     tasks = [t for t in range(len(names)) if (memory.task[:n] == t).any()]
-    if not tasks:
-        tasks = []
     window = window or max(100, n // 25)
     edges = np.arange(0, n + window, window)
+    centres = 0.5 * (edges[:-1] + edges[1:])
     cols = max(1, min(3, len(tasks)))
     rows = max(1, int(np.ceil(len(tasks) / cols)))
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False, sharex=True, sharey=True)
@@ -57,27 +57,39 @@ def strategy_shares(memory, path: Path, title: str = "", window: int | None = No
     for ax, t in zip(axes.flat, tasks):
         sel = memory.task[:n] == t
         episodes = np.flatnonzero(sel)
-        strategies = memory.strategy[:n][sel]
-        centres = 0.5 * (edges[:-1] + edges[1:])
-        for s, sname in enumerate(memory.strategy_names):
-            counts = np.histogram(episodes[strategies == s], edges)[0]
-            totals = np.histogram(episodes, edges)[0]
+        totals = np.histogram(episodes, edges)[0]
+        for c, label in enumerate(labels):
+            counts = np.histogram(episodes[codes[:n][sel] == c], edges)[0]
+            if counts.sum() == 0:
+                continue
             share = np.where(totals > 0, counts / np.maximum(totals, 1), np.nan)
-            ax.plot(centres[: len(share)], share, "-", color=colours(s), label=sname)
+            ax.plot(centres, share, "-", color=colours(c % 10), label=label)
         ax.set_title(names[t])
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper right")
     for ax in axes.flat[len(tasks):]:
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("episode")
     for ax in axes[:, 0]:
         ax.set_ylabel("share of the task's episodes")
-    if tasks:
-        axes.flat[0].legend(fontsize=7, loc="upper right")
-    fig.suptitle((title + "\n" if title else "") + f"strategy chosen per task (windows of {window} episodes)", fontsize=10)
+    fig.suptitle((title + "\n" if title else "") + f"{what} chosen per task (windows of {window} episodes)",
+                 fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def strategy_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
+    """One panel per task: the share of each strategy among the task's episodes over time."""
+    return _shares_over_time(memory, memory.strategy, memory.strategy_names, path, title, "strategy", window)
+
+
+def teacher_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
+    """One panel per task: the share of each teacher (or none: autonomous) among the task's episodes over time."""
+    codes = np.where(memory.teacher < 0, len(memory.teacher_names), memory.teacher)
+    return _shares_over_time(memory, codes, list(memory.teacher_names) + ["none (autonomous)"], path, title,
+                             "teacher", window)
 
 
 def hierarchy_graph(hierarchy: dict[str, dict[str, float]], spaces: list[str], path: Path, title: str = "",

@@ -2,7 +2,8 @@
 
 from .action_exploration import ActionExploration, perturb
 from .base import Attempt, Strategy
+from .imitation import EmulateProcedure, MimicAction
 from .procedure_babbling import ProcedureBabbling
 from .random_action import RandomAction, random_compound
 
-__all__ = ["ActionExploration", "Attempt", "ProcedureBabbling", "RandomAction", "Strategy", "perturb", "random_compound"]
+__all__ = ["ActionExploration", "Attempt", "EmulateProcedure", "MimicAction", "ProcedureBabbling", "RandomAction", "Strategy", "perturb", "random_compound"]

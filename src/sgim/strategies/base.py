@@ -4,7 +4,9 @@ Every strategy has the same verb, ``attempt(learner, task, goal, rng) ->
 Attempt``: given the chosen task and normalised goal (None for goal-less
 strategies) it proposes what to execute.  ``cost`` divides its interest in
 the interest map; ``needs_goal`` says whether the interest map chooses goals
-for it.
+for it.  ``name`` is unique in a learner (the interest map's key); ``kind``
+is what the episode log shows (``mimic_action`` for every teacher's mimicry,
+the teacher being logged beside it).
 """
 
 from __future__ import annotations
@@ -31,6 +33,11 @@ class Strategy:
 
     name: str = ""
     needs_goal: bool = True
+    teacher = None
+
+    @property
+    def kind(self) -> str:
+        return self.name
 
     def __init__(self, cost: float = 1.0) -> None:
         if not cost > 0:

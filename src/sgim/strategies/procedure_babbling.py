@@ -17,9 +17,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..competence import competence
-from ..procedures import Procedure
+from ..procedures import Procedure, perturb_procedure
 from .base import Attempt, Strategy
 from .random_action import random_compound
+
+
+def run_procedure(learner, procedure: Procedure, max_primitives: int, rng: np.random.Generator) -> np.ndarray:
+    """The compound action of ``procedure`` through the learner's means; one random primitive for a subgoal
+    with no known means."""
+    space = learner.env.action_space
+    return learner.resolver.execute(procedure, max_primitives, fallback=lambda n: random_compound(space, 1, rng))
 
 
 class ProcedureBabbling(Strategy):
@@ -41,16 +48,11 @@ class ProcedureBabbling(Strategy):
         spaces = learner.env.outcome_spaces
         found = learner.resolver.best_procedure(task, goal)
         if found is not None and rng.random() < competence(found[1], learner.scale):
-            base = found[0]
-            goals = tuple(spaces[n].denormalise(np.clip(spaces[n].normalise(g) + rng.normal(0.0, self.noise, g.size), 0, 1))
-                          for n, g in zip(base.spaces, base.goals))
-            procedure, mode = Procedure(base.spaces, goals), "local"
+            procedure, mode = perturb_procedure(found[0], spaces, self.noise, rng), "local"
         else:
             others = [t for t in learner.tasks if t != task]
             names = tuple(others[int(i)] for i in rng.integers(len(others), size=self.length))
             procedure = Procedure(names, tuple(spaces[n].sample(rng) for n in names))
             mode = "random"
-        action_space = learner.env.action_space
-        actions = learner.resolver.execute(procedure, self.max_primitives,
-                                           fallback=lambda n: random_compound(action_space, 1, rng))
-        return Attempt(actions, procedure=procedure, info={"mode": mode})
+        return Attempt(run_procedure(learner, procedure, self.max_primitives, rng), procedure=procedure,
+                       info={"mode": mode})

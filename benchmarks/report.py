@@ -1,0 +1,122 @@
+"""Tables and figures of a benchmark comparing algorithms over seeds (used by the benchmarks/ scripts)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+from scipy.stats import mannwhitneyu
+
+COLOURS = {"random": "#7f7f7f", "sagg-riac": "#1f77b4", "sgim-acts": "#2ca02c", "im-pb": "#ff7f0e",
+           "sgim-pb": "#d62728", "chime": "#9467bd"}
+
+
+def load(root: Path, algos: list[str]) -> dict[str, list[dict]]:
+    runs: dict[str, list[dict]] = {}
+    for algo in algos:
+        for folder in sorted((root / algo).glob("seed-*")):
+            summary = json.loads((folder / "summary.json").read_text())
+            summary["metrics"] = pq.read_table(folder / "metrics.parquet").to_pydict()
+            summary["folder"] = folder
+            runs.setdefault(algo, []).append(summary)
+    return runs
+
+
+def mean_sem(x) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
+
+
+def curves(runs, spaces, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = 3
+    rows = int(np.ceil(len(spaces) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.1 * rows), squeeze=False, sharex=True)
+    for ax, space in zip(axes.flat, spaces):
+        for algo, rs in runs.items():
+            per_seed = []
+            for r in rs:
+                m = r["metrics"]
+                sel = [i for i, s in enumerate(m["space"]) if s == space]
+                ep = np.array(m["episode"])[sel]
+                per_seed.append(np.array(m["error"])[sel])
+            e = np.array(per_seed)
+            mu = e.mean(axis=0)
+            sem = e.std(axis=0, ddof=1) / np.sqrt(len(e)) if len(e) > 1 else 0 * mu
+            c = COLOURS.get(algo)
+            ax.plot(ep, mu, color=c, label=algo)
+            ax.fill_between(ep, mu - sem, mu + sem, color=c, alpha=0.25)
+        ax.set_title(space)
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(spaces):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("episode")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("test error (normalised)")
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(title + "\nmean over seeds (line) +- sem (band)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(root: Path, algos: list[str], results: Path, name: str, command: str, machine: str,
+                 focus: str) -> Path:
+    runs = load(root, algos)
+    spaces = list(runs[algos[0]][0]["final_error"])
+    results.mkdir(parents=True, exist_ok=True)
+    curves(runs, spaces, results / f"{name}_curves.png", f"{name}: test error per outcome space")
+    n_seeds = {a: len(r) for a, r in runs.items()}
+    episodes = runs[algos[0]][0]["episodes"]
+    lines = [f"# {name}", "", f"Command: `{command}`", "", f"Machine: {machine}", "",
+             f"Environment arm-pen-joysticks, {episodes} episodes, seeds per algorithm: {n_seeds}.", "",
+             "## Final test error per space (normalised distance, mean +- sem over seeds)", "",
+             "| space | " + " | ".join(algos) + " |", "|---|" + "---|" * len(algos)]
+    for space in spaces:
+        cells = []
+        for a in algos:
+            mu, se = mean_sem([r["final_error"][space] for r in runs[a]])
+            cells.append(f"{mu:.4f} +- {se:.4f}")
+        lines.append(f"| {space} | " + " | ".join(cells) + " |")
+    lines += ["", f"## One-sided Mann-Whitney U: is {focus}'s final error lower? (p-values)", "",
+              "| space | " + " | ".join(f"{focus} < {a}" for a in algos if a != focus) + " |",
+              "|---|" + "---|" * (len(algos) - 1)]
+    for space in spaces:
+        x = [r["final_error"][space] for r in runs[focus]]
+        cells = []
+        for a in algos:
+            if a == focus:
+                continue
+            y = [r["final_error"][space] for r in runs[a]]
+            cells.append(f"{mannwhitneyu(x, y, alternative='less').pvalue:.4f}")
+        lines.append(f"| {space} | " + " | ".join(cells) + " |")
+    lines += ["", f"## {focus}: what the learner did", "",
+              "| space | test sequence length | test goals solved via a procedure | "
+              "share of the task's episodes by procedure babbling |", "|---|---|---|---|"]
+    for space in spaces:
+        length = mean_sem([r["test_sequence_length"][space] for r in runs[focus]])
+        proc = mean_sem([r["test_procedure_share"][space] for r in runs[focus]])
+        babble = mean_sem([r["strategy_share"].get(space, {}).get("procedure_babbling", 0.0) for r in runs[focus]])
+        lines.append(f"| {space} | {length[0]:.2f} +- {length[1]:.2f} | {proc[0]:.2f} +- {proc[1]:.2f} | "
+                     f"{babble[0]:.2f} +- {babble[1]:.2f} |")
+    lines += ["", f"## {focus}: learned hierarchy (share of the task's test goals solved by a procedure of these "
+              "spaces, mean over seeds; pairs above 0.05)", ""]
+    for space in spaces:
+        pairs: dict[str, float] = {}
+        for r in runs[focus]:
+            for p, v in r.get("hierarchy", {}).get(space, {}).items():
+                pairs[p] = pairs.get(p, 0.0) + v / len(runs[focus])
+        top = ", ".join(f"{p} {v:.2f}" for p, v in sorted(pairs.items(), key=lambda kv: -kv[1]) if v >= 0.05)
+        lines.append(f"- {space}: {top or '(solved by actions)'}")
+    lines += ["", f"![learning curves]({name}_curves.png)", ""]
+    path = results / f"{name}.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
