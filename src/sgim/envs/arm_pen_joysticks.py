@@ -51,10 +51,11 @@ from pathlib import Path
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
-from .base import Environment, Observation
-from .kinematics import PlanarArm, first_contact, segment_distances
+from .base import Environment, Observation, outcome_changed
+from .kinematics import PlanarArm, grab
 
 _SPACES = ("hand", "pen", "drawing", "joystick1", "joystick2", "character")
+_MUST_ENTER = (False, True, True)   # pen, joystick 1, joystick 2: a released knob is only re-grabbed after leaving it
 
 
 class ArmPenJoysticks(Environment):
@@ -128,20 +129,17 @@ class ArmPenJoysticks(Environment):
         for a in actions:
             self._primitive(a, trace)
         outcomes = self._outcomes()
-        changed = {k: _differs(outcomes[k], self._rest[k]) for k in _SPACES}
+        changed = {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}
         return Observation(outcomes, changed, trace)
 
     def observe(self) -> Observation:
         outcomes = self._outcomes()
-        return Observation(outcomes, {k: _differs(outcomes[k], self._rest[k]) for k in _SPACES})
+        return Observation(outcomes, {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES})
 
     # ------------------------------------------------------------ scripted solver
     def primitive_to(self, via, end) -> np.ndarray:
         """The primitive whose via and end postures put the hand at ``via`` then ``end`` (analytic IK)."""
-        a_via, a_end = self.arm.inverse(via), self.arm.inverse(end)
-        if a_via is None or a_end is None:
-            raise ValueError(f"out of the arm's reach: {via} or {end}")
-        return np.concatenate([a_via, a_end])
+        return self.arm.primitive_to(via, end)
 
     def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
         """Scripted compound action for a random target of ``space``:
@@ -189,16 +187,8 @@ class ArmPenJoysticks(Environment):
         qpath = self.arm.joint_path(self.q, q_via, q_end)
         hand = self.arm.hand(qpath)
         objects = np.vstack([self.pen[None], self.knobs])
-        dist = segment_distances(hand, objects)
-        start = np.linalg.norm(objects - hand[0], axis=1)
-        contacts = [first_contact(dist[i], self.grab_radius, start[i], must_enter=i > 0) for i in range(3)]
-        held, k = -1, len(hand)
-        for i, c in enumerate(contacts):
-            if 0 <= c < k:
-                held, k = i, c
+        held, path = grab(hand, objects, self.grab_radius, _MUST_ENTER)
         if held >= 0:
-            # the object's path: where it lay, then the hand's samples after the grabbing segment
-            path = np.vstack([objects[held], hand[k + 1:]])
             if held == 0:
                 self.pen = path[-1].copy()
                 self._draw(path, trace)
@@ -212,7 +202,7 @@ class ArmPenJoysticks(Environment):
         if trace:
             trace["hand"].append(hand)
             trace["arm"].append(self.arm.points(qpath[[0, len(qpath) // 2, -1]]))
-            trace["held"].append((held, path if held >= 0 else None))
+            trace["held"].append((held, path))
 
     def _draw(self, path: np.ndarray, trace: dict) -> None:
         x0, y0, x1, y1 = self.paper
@@ -245,10 +235,3 @@ class ArmPenJoysticks(Environment):
         obs = self.execute(actions, record=True)
         return render_arm_episode(self, obs, Path(path), title)
 
-
-def _differs(value: np.ndarray, rest: np.ndarray) -> bool:
-    if np.isnan(value).any():
-        return False
-    if np.isnan(rest).any():
-        return True
-    return bool(np.max(np.abs(value - rest)) > 1e-9)

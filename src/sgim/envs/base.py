@@ -19,7 +19,9 @@ and implements
   observe every outcome space.  Invalid actions raise ``ValueError`` before
   anything moves.
 * ``observe() -> Observation``: the outcomes of the current state without acting.
-* ``render(actions, path)``: reset, execute and draw the episode to a PNG.
+* ``render(actions, path)``: reset, execute and draw the episode to a PNG;
+  ``render_sound(actions, path)`` likewise to a WAV, for an environment that
+  makes sounds (the others raise ``NotImplementedError``).
 * ``get_state() / set_state(state)``: what a checkpoint needs to continue
   identically (JSON-able values and numpy arrays).
 
@@ -55,6 +57,15 @@ class Observation:
     trace: dict = field(default_factory=dict)
 
 
+def outcome_changed(value: np.ndarray, rest: np.ndarray) -> bool:
+    """``changed`` of an outcome: it has a value (no NaN) that differs from its value at reset by more than 1e-9."""
+    if np.isnan(value).any():
+        return False
+    if np.isnan(rest).any():
+        return True
+    return bool(np.max(np.abs(value - rest)) > 1e-9)
+
+
 class Environment(ABC):
     """Base class of every sgim environment (see the module docstring for the contract)."""
 
@@ -87,6 +98,10 @@ class Environment(ABC):
     def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
         """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
         raise NotImplementedError(f"{type(self).__name__} does not render")
+
+    def render_sound(self, actions: np.ndarray, path: str | Path) -> Path:
+        """Reset, execute ``actions`` and write the sounds the episode made to the WAV ``path``."""
+        raise NotImplementedError(f"{type(self).__name__} makes no sound")
 
     def get_state(self) -> dict:
         """Everything needed to continue identically after a checkpoint: JSON-able values and numpy arrays.

@@ -91,6 +91,13 @@ class PlanarArm:
                     return a
         return None
 
+    def primitive_to(self, via, end) -> np.ndarray:
+        """The primitive ``(a_via, a_end)`` whose via and end postures put the hand at ``via`` then ``end`` (IK)."""
+        a_via, a_end = self.inverse(via), self.inverse(end)
+        if a_via is None or a_end is None:
+            raise ValueError(f"out of the arm's reach: {via} or {end}")
+        return np.concatenate([a_via, a_end])
+
 
 def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Distance from each point to each segment of a polyline: (len(points), len(path) - 1).
@@ -121,3 +128,23 @@ def first_contact(dist: np.ndarray, radius: float, start_dist: float, must_enter
         near[: left[0] + 1] = False
     hits = np.flatnonzero(near)
     return int(hits[0]) if hits.size else -1
+
+
+def grab(hand: np.ndarray, objects: np.ndarray, radius: float, must_enter) -> tuple[int, np.ndarray | None]:
+    """The object a hand path grabs and the path it is carried along: ``(i, path)``, or ``(-1, None)``.
+
+    The hand grabs the object of earliest :func:`first_contact` (one object at
+    a time; ``must_enter[i]`` is that object's re-grab rule).  Grabbed on the
+    segment k, the object's path is where it lay, then the hand samples after
+    k: ``[o_i, hand[k + 1], ..., hand[-1]]``; it is released at the end.
+    """
+    dist = segment_distances(hand, objects)
+    start = np.linalg.norm(objects - hand[0], axis=1)
+    held, k = -1, len(hand)
+    for i in range(len(objects)):
+        c = first_contact(dist[i], radius, start[i], bool(must_enter[i]))
+        if 0 <= c < k:
+            held, k = i, c
+    if held < 0:
+        return -1, None
+    return held, np.vstack([objects[held], hand[k + 1:]])
