@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from .arm_pen_joysticks import ArmPenJoysticks
+from .arm_sounds import ArmSounds
 from .base import Environment, Observation
 
 ENVIRONMENTS: dict[str, type[Environment]] = {
     ArmPenJoysticks.name: ArmPenJoysticks,
+    ArmSounds.name: ArmSounds,
 }
 
 

@@ -58,12 +58,15 @@ class Observation:
 
 
 def outcome_changed(value: np.ndarray, rest: np.ndarray) -> bool:
-    """``changed`` of an outcome: it has a value (no NaN) that differs from its value at reset by more than 1e-9."""
-    if np.isnan(value).any():
-        return False
-    if np.isnan(rest).any():
-        return True
-    return bool(np.max(np.abs(value - rest)) > 1e-9)
+    """``changed`` of an outcome: it has a value (no NaN) that differs from its value at reset by more than 1e-9
+    (any value differs from a NaN at reset).  Plain Python: outcomes are a few numbers, checked every episode."""
+    changed = False
+    for x, y in zip(np.ravel(value).tolist(), np.ravel(rest).tolist()):
+        if x != x:
+            return False
+        if not abs(x - y) <= 1e-9:
+            changed = True
+    return changed
 
 
 class Environment(ABC):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 
 from ..experiments.files import atomic_path
 
@@ -32,13 +33,7 @@ def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
         ax.annotate(f"joystick {j + 1}", base + [0, -0.17], ha="center", fontsize=8, color="#6a3d9a")
     ax.plot(*env.pen0, "s", mfc="none", mec="#1f78b4", ms=7, label="pen at reset")
     ax.plot(*env.pen, "s", color="#1f78b4", ms=7, label="pen at end")
-    n = len(obs.trace["hand"])
-    for i, (hand, arm) in enumerate(zip(obs.trace["hand"], obs.trace["arm"])):
-        alpha = 0.35 + 0.65 * (i + 1) / n
-        ax.plot(hand[:, 0], hand[:, 1], "-", color="#ff7f00", lw=1, alpha=alpha, label="hand path" if i == 0 else None)
-        ax.plot(arm[-1, :, 0], arm[-1, :, 1], "-o", color="#333333", lw=3, ms=3, alpha=alpha,
-                label="arm at end of each primitive" if i == 0 else None)
-        ax.annotate(str(i + 1), hand[-1] + 0.03, fontsize=9)
+    n = _arm_paths(ax, obs)
     strokes = obs.trace["strokes"]
     for k, stroke in enumerate(strokes[:-1]):
         ax.plot(stroke[:, 0], stroke[:, 1], "-", color="#9ecae1", lw=2, label="earlier stroke" if k == 0 else None)
@@ -46,13 +41,7 @@ def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
         ax.plot(strokes[-1][:, 0], strokes[-1][:, 1], "-", color="#08306b", lw=2.5, label="last stroke = drawing")
         d = obs.outcomes["drawing"]
         ax.plot([d[0], d[2]], [d[1], d[3]], "o", color="#08306b", ms=5)
-    ax.set_xlim(-1.05, 1.05)
-    ax.set_ylim(-1.05, 1.05)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.legend(loc="lower center", fontsize=7, ncol=2)
-    ax.set_title(title or f"{env.name}: {n} primitive(s)", fontsize=10)
+    _table(ax, 1.0, title or f"{env.name}: {n} primitive(s)")
     c = obs.outcomes["character"]
     screen.set_facecolor("#10243e")
     screen.plot(*c, "*", color="#ffd92f", ms=18)
@@ -63,10 +52,102 @@ def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
     screen.set_xlabel("x (joystick 1)")
     screen.set_ylabel("y (joystick 2)")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
+
+
+def _arm_paths(ax, obs) -> int:
+    """Hand path and final arm posture of each primitive, later ones darker, numbered; returns their count."""
+    n = len(obs.trace["hand"])
+    for i, (hand, arm) in enumerate(zip(obs.trace["hand"], obs.trace["arm"])):
+        alpha = 0.35 + 0.65 * (i + 1) / n
+        ax.plot(hand[:, 0], hand[:, 1], "-", color="#ff7f00", lw=1, alpha=alpha, label="hand path" if i == 0 else None)
+        ax.plot(arm[-1, :, 0], arm[-1, :, 1], "-o", color="#333333", lw=3, ms=3, alpha=alpha,
+                label="arm at end of each primitive" if i == 0 else None)
+        ax.annotate(str(i + 1), hand[-1] + 0.03, fontsize=9)
+    return n
+
+
+def _table(ax, reach: float, title: str) -> None:
+    """Square equal-aspect axes around the reach disc, labelled, with the legend below."""
+    lim = 1.05 * reach
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="lower center", fontsize=7, ncol=2)
+    ax.set_title(title, fontsize=10)
+
+
+_BLUE, _GREEN = "#1f5fbf", "#2ca02c"
+
+
+def render_sounds_episode(env, obs, path: Path, title: str = "") -> Path:
+    """Setup2: the table (arm, hand paths, blue and green objects, the sounding board and the strikes) and
+    the sounds made (pitch against strike time, marker size by intensity; the tune when reached)."""
+    plt = _pyplot()
+    from matplotlib.patches import Circle, Rectangle
+
+    from ..envs.sound import note_name
+
+    colours = (_BLUE, _GREEN)
+    fig, (ax, notes) = plt.subplots(1, 2, figsize=(10.5, 5.2), gridspec_kw={"width_ratios": [3, 2]})
+    x0, y0, x1, y1 = env.board
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="#fbe9c9", ec="#c08a3e", lw=1.2,
+                           label="sounding board"))
+    ax.add_patch(Circle((0, 0), env.reach, fill=False, ls=":", ec="#999999"))
+    i_lo, i_hi = env.sound_low[0, 1], env.sound_high[0, 1]
+    ax.annotate(f"intensity {i_lo:.0f} \u2192 {i_hi:.0f} dB", (x1 + 0.015, (y0 + y1) / 2), ha="left", va="center",
+                rotation=90, fontsize=7.5, color="#8a5a1e")
+    for j, (name, y, va) in enumerate((("blue", y0 + 0.012, "bottom"), ("green", y1 - 0.012, "top"))):
+        lo, hi = env.sound_low[j, 0], env.sound_high[j, 0]
+        ax.annotate(f"{name} pitch {note_name(lo)} \u2192 {note_name(hi)}", ((x0 + x1) / 2, y), ha="center", va=va,
+                    fontsize=7.5, color=colours[j])
+    n = _arm_paths(ax, obs)
+    for i, (held, carried) in enumerate(obs.trace["held"]):
+        if held >= 0:
+            ax.plot(carried[:, 0], carried[:, 1], "--", color=colours[held], lw=1.2, alpha=0.8,
+                    label="object carried" if i == 0 else None)
+    for j, name in enumerate(("blue", "green")):
+        ax.plot(*env.starts[j], "s", mfc="none", mec=colours[j], mew=1.5, ms=9, label=f"{name} at reset")
+        ax.plot(*env.objects[j], "s", color=colours[j], ms=9, label=f"{name} at end")
+    sounds = obs.trace["sounds"]
+    for k, (j, pitch, level, t) in enumerate(sounds):
+        where = env.placement_of(("blue", "green")[j], [pitch, level])
+        ax.plot(*where, "*", color="#d62728", ms=13, mec="white", mew=0.6, label="struck: sounds" if k == 0 else None)
+        ax.annotate(f"\u266a{k + 1}", where + [0.03, -0.07], fontsize=9, color="#d62728")
+    _table(ax, env.reach, title or f"{env.name}: {n} primitive(s), {len(sounds)} sound(s)")
+
+    for j, name in enumerate(("blue", "green")):
+        lo, hi = env.sound_low[j, 0], env.sound_high[j, 0]
+        notes.axhspan(lo, hi, color=colours[j], alpha=0.08)
+        notes.annotate(f"{name} range", (0.02, hi - 0.4), xycoords=("axes fraction", "data"), va="top",
+                       fontsize=8, color=colours[j])
+    for k, (j, pitch, level, t) in enumerate(sounds):
+        size = 30 + 270 * (level - i_lo) / (i_hi - i_lo)
+        notes.scatter([t], [pitch], s=size, color=colours[j], edgecolor="black", zorder=3)
+        notes.annotate(f"\u266a{k + 1} {note_name(pitch)} ({pitch:.1f})\n{level:.1f} dB", (t, pitch),
+                       xytext=(8, 6), textcoords="offset points", fontsize=8)
+    tune = obs.outcomes["tune"]
+    if not np.isnan(tune).any():
+        head = f"tune: {note_name(tune[0])} {tune[1]:.0f} dB, then {note_name(tune[2])} {tune[3]:.0f} dB"
+    else:
+        head = "no tune (needs a blue sound, then a green one)" if sounds else "no sound made"
+    notes.set_title(f"sounds made\n{head}", fontsize=10)
+    notes.set_xlim(0, max(n, 1) + 0.6)
+    low, high = env.sound_low[:, 0].min(), env.sound_high[:, 0].max()
+    notes.set_ylim(low - 2, high + 3)
+    ticks = np.arange(np.ceil(low / 12) * 12, high + 1, 12)
+    notes.set_yticks(ticks, [f"{note_name(m)} ({m:.0f})" for m in ticks])
+    notes.set_xticks(range(0, n + 1))
+    notes.set_xlabel("strike time (primitives)")
+    notes.set_ylabel("pitch (MIDI)")
+    notes.grid(alpha=0.3)
+    notes.scatter([], [], s=30, color="grey", label=f"{i_lo:.0f} dB")
+    notes.scatter([], [], s=300, color="grey", label=f"{i_hi:.0f} dB")
+    notes.legend(loc="lower right", fontsize=7, title="intensity", title_fontsize=7, labelspacing=1.2)
+    fig.tight_layout()
+    return save_figure(fig, path)
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -78,4 +159,4 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
-__all__ = ["render_arm_episode", "save_figure"]
+__all__ = ["render_arm_episode", "render_sounds_episode", "save_figure"]
