@@ -112,8 +112,9 @@ def render(
     actions: str = typer.Option("", help="compound action: primitives separated by ';', parameters by ','"),
     demo: str = typer.Option("", help="instead of --actions: the scripted solver's action for this outcome space"),
     seed: int = typer.Option(0, help="seed of the demo target"),
+    wav: Optional[Path] = typer.Option(None, help="also write the sounds the episode made to this WAV file"),
 ) -> None:
-    """Draw one episode of ENV to a PNG."""
+    """Draw one episode of ENV to a PNG (and, with --wav, write its sounds)."""
     import numpy as np
 
     from .envs import UnknownNameError, make_env
@@ -127,8 +128,15 @@ def render(
             a = e.action_space.check_compound(a)
     except (UnknownNameError, ValueError) as err:
         die(str(err))
+    if wav is not None:
+        try:
+            e.render_sound(a, wav)
+        except NotImplementedError:
+            die(f"environment {env!r} makes no sound: --wav needs one that does (arm-sounds)")
+        except ValueError as err:
+            die(str(err))
     e.render(a, out)
-    typer.echo(f"wrote {out}")
+    typer.echo(f"wrote {out}" + (f" and {wav}" if wav is not None else ""))
 
 
 def main() -> None:
