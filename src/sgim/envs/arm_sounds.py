@@ -148,6 +148,8 @@ class ArmSounds(Environment):
         self.sound_high = np.array([[pitches["blue_pitch"][1], i_hi], [pitches["green_pitch"][1], i_hi]])
         self.note_duration = float(note_duration)
         self._rest: dict[str, np.ndarray] | None = None
+        self._q0 = self.arm.joints(np.zeros(3))
+        self._hand0 = self.arm.hand(self._q0)
         self.action_space = ActionSpace(-np.ones(6), np.ones(6))
         disc = (-reach * np.ones(2), reach * np.ones(2))
         lo, hi = self.sound_low, self.sound_high
@@ -177,11 +179,10 @@ class ArmSounds(Environment):
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
-        self.q = self.arm.joints(np.zeros(3))
+        self.q, self.hand = self._q0, self._hand0
         self.objects = self.starts.copy()
         self.sounds: list[tuple[int, float, float, float]] = []   # (object, pitch, intensity, time)
         self._last = np.full((2, 3), np.nan)                      # per object: (order, pitch, intensity)
-        self.hand = self.arm.hand(self.q)
         self._n_primitives = 0
         if self._rest is None:                                    # the world at reset is always the same
             self._rest = self._outcomes()

@@ -100,18 +100,22 @@ class PlanarArm:
 
 
 def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance from each point to each segment of a polyline: (len(points), len(path) - 1).
+    """Distance from each point to each segment of a planar polyline: (len(points), len(path) - 1).
 
     For the segment P_k P_{k+1} and a point o, the closest point is
     ``P_k + t d`` with ``d = P_{k+1} - P_k`` and ``t = clip((o - P_k).d / |d|^2, 0, 1)``.
+    (Written out in x and y: this runs for every primitive.)
     """
+    path, points = np.asarray(path, dtype=float), np.asarray(points, dtype=float)
+    if path.shape[-1] != 2 or points.shape[-1] != 2:
+        raise ValueError(f"segment_distances is planar: got path {path.shape} and points {points.shape}")
     p0 = path[:-1]
-    d = path[1:] - p0
-    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    rel = points[:, None, :] - p0[None, :, :]
-    t = np.clip(np.einsum("okj,kj->ok", rel, d) / dd, 0.0, 1.0)
-    closest = p0[None] + t[..., None] * d[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1)
+    dx, dy = path[1:, 0] - p0[:, 0], path[1:, 1] - p0[:, 1]
+    dd = np.maximum(dx * dx + dy * dy, 1e-300)
+    rx, ry = points[:, :1] - p0[:, 0], points[:, 1:] - p0[:, 1]
+    t = np.clip((rx * dx + ry * dy) / dd, 0.0, 1.0)
+    cx, cy = rx - t * dx, ry - t * dy
+    return np.sqrt(cx * cx + cy * cy)
 
 
 def first_contact(dist: np.ndarray, radius: float, start_dist: float, must_enter: bool) -> int:
