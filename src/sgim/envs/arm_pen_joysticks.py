@@ -52,7 +52,7 @@ import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
 from .base import Environment, Observation, outcome_changed
-from .kinematics import PlanarArm, grab
+from .kinematics import PlanarArm, grab, uniform_disc
 
 _SPACES = ("hand", "pen", "drawing", "joystick1", "joystick2", "character")
 _MUST_ENTER = (False, True, True)   # pen, joystick 1, joystick 2: a released knob is only re-grabbed after leaving it
@@ -152,13 +152,6 @@ class ArmPenJoysticks(Environment):
         x0, y0, x1, y1 = self.paper
         R = self.joystick_range
 
-        def disc(radius, reachable=False):
-            while True:
-                r, t = radius * np.sqrt(rng.random()), 2 * np.pi * rng.random()
-                p = np.array([r * np.cos(t), r * np.sin(t)])
-                if not reachable or self.arm.inverse(p) is not None:
-                    return p
-
         def on_paper():
             return np.array([x0, y0]) + rng.random(2) * np.array([x1 - x0, y1 - y0])
 
@@ -167,15 +160,15 @@ class ArmPenJoysticks(Environment):
             return self.primitive_to(start, start + R * np.asarray(tilt))
 
         if space == "hand":
-            target = disc(1.0, reachable=True)
+            target = self.arm.sample_reachable(rng)
             return np.concatenate([self.arm.posture_of(self.q), self.arm.inverse(target)])[None]
         if space == "pen":
-            return self.primitive_to(self.pen0, disc(1.0, reachable=True))[None]
+            return self.primitive_to(self.pen0, self.arm.sample_reachable(rng))[None]
         if space == "drawing":
             a, b = on_paper(), on_paper()
             return np.array([self.primitive_to(self.pen0, a), self.primitive_to(0.5 * (a + b), b)])
         if space in ("joystick1", "joystick2"):
-            return knob(int(space[-1]) - 1, disc(1.0))[None]
+            return knob(int(space[-1]) - 1, uniform_disc(rng))[None]
         if space == "character":
             x, y = rng.uniform(-1, 1, 2)
             return np.array([knob(0, [x, 0.0]), knob(1, [0.0, y])])

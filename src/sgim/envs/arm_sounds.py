@@ -272,21 +272,14 @@ class ArmSounds(Environment):
         then green's (four primitives).
         """
 
-        def disc():
-            while True:
-                r, t = self.reach * np.sqrt(rng.random()), 2 * np.pi * rng.random()
-                p = np.array([r * np.cos(t), r * np.sin(t)])
-                if self.arm.inverse(p) is not None:
-                    return p
-
         def sound(obj):
             j = _object(obj)
             return self.placement_of(obj, self.sound_low[j] + rng.random(2) * (self.sound_high[j] - self.sound_low[j]))
 
         if space == "hand":
-            return np.concatenate([np.zeros(3), self.arm.inverse(disc())])[None]
+            return np.concatenate([np.zeros(3), self.arm.inverse(self.arm.sample_reachable(rng))])[None]
         if space in OBJECTS:
-            return self.primitive_to(self.starts[_object(space)], disc())[None]
+            return self.primitive_to(self.starts[_object(space)], self.arm.sample_reachable(rng))[None]
         if space in ("blue_sound", "green_sound"):
             obj = space.split("_")[0]
             return self.play(obj, sound(obj))

@@ -91,12 +91,25 @@ class PlanarArm:
                     return a
         return None
 
+    def sample_reachable(self, rng: np.random.Generator) -> np.ndarray:
+        """A hand target uniform in the reach disc (radius sum(lengths) around the base) that IK solves."""
+        while True:
+            p = self.base + uniform_disc(rng, float(self.lengths.sum()))
+            if self.inverse(p) is not None:
+                return p
+
     def primitive_to(self, via, end) -> np.ndarray:
         """The primitive ``(a_via, a_end)`` whose via and end postures put the hand at ``via`` then ``end`` (IK)."""
         a_via, a_end = self.inverse(via), self.inverse(end)
         if a_via is None or a_end is None:
             raise ValueError(f"out of the arm's reach: {via} or {end}")
         return np.concatenate([a_via, a_end])
+
+
+def uniform_disc(rng: np.random.Generator, radius: float = 1.0) -> np.ndarray:
+    """A point uniform in the disc of ``radius`` around 0: r = radius sqrt(U_1), angle = 2 pi U_2."""
+    r, t = radius * np.sqrt(rng.random()), 2 * np.pi * rng.random()
+    return np.array([r * np.cos(t), r * np.sin(t)])
 
 
 def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
