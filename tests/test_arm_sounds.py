@@ -194,10 +194,24 @@ def test_bad_parameters_name_the_key(key, value):
         make_env("arm-sounds", **{key: value})
 
 
-def test_parameters_are_json_and_rebuild_the_env(env):
-    params = json.loads(json.dumps(env.parameters()))
+def test_parameters_are_plain_json_and_rebuild_the_env(env):
+    params = env.parameters()
+
+    def plain(v):            # builtin int/float (not numpy scalars): `--set` coerces to the default's type
+        return type(v) in (int, float) or (type(v) is list and all(type(x) in (int, float) for x in v))
+
+    assert all(plain(v) for v in params.values()), params
+    assert json.loads(json.dumps(params)) == params
     assert params["board"] == [-0.5, 0.4, 0.5, 0.8] and params["blue_pitch"] == [48.0, 60.0]
     assert make_env("arm-sounds", **params).parameters() == params
+
+
+def test_parameters_can_be_set_from_the_command_line_syntax():
+    from sgim.algorithms import make_env_from, resolve_config
+
+    config = resolve_config("arm-sounds", "random", {"env.green_pitch": "[60, 72]", "env.grab_radius": "0.06"})
+    env = make_env_from("arm-sounds", config)
+    assert env.parameters()["green_pitch"] == [60.0, 72.0] and env.grab_radius == 0.06
 
 
 def test_render_writes_a_png(env, tmp_path):

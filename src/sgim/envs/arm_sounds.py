@@ -107,32 +107,32 @@ class ArmSounds(Environment):
             raise ValueError(f"env.steps must be an integer >= 2, got {steps}")
         lengths = _vector("lengths", lengths, 3)
         if not np.all(lengths > 0):
-            raise ValueError(f"env.lengths must be 3 positive link lengths, got {list(lengths)}")
+            raise ValueError(f"env.lengths must be 3 positive link lengths, got {lengths.tolist()}")
         reach = float(lengths.sum())
         board = _vector("board", board, 4)
         x0, y0, x1, y1 = board
         if not (x1 > x0 and y1 > y0):
-            raise ValueError(f"env.board must be (x0, y0, x1, y1) with x1 > x0 and y1 > y0, got {list(board)}")
+            raise ValueError(f"env.board must be (x0, y0, x1, y1) with x1 > x0 and y1 > y0, got {board.tolist()}")
         corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
         if np.linalg.norm(corners, axis=1).max() > reach:
-            raise ValueError(f"env.board must lie within the arm's reach {reach:g}, got {list(board)}")
+            raise ValueError(f"env.board must lie within the arm's reach {reach:g}, got {board.tolist()}")
         starts = {}
         for key, value in (("blue", blue), ("green", green)):
             p = _vector(key, value, 2)
             if np.linalg.norm(p) > reach:
-                raise ValueError(f"env.{key} must lie within the arm's reach {reach:g}, got {list(p)}")
+                raise ValueError(f"env.{key} must lie within the arm's reach {reach:g}, got {p.tolist()}")
             if x0 <= p[0] <= x1 and y0 <= p[1] <= y1:
-                raise ValueError(f"env.{key} must lie off the board {list(board)}, got {list(p)}")
+                raise ValueError(f"env.{key} must lie off the board {board.tolist()}, got {p.tolist()}")
             starts[key] = p
         if np.linalg.norm(starts["blue"] - starts["green"]) <= 2 * grab_radius:
-            raise ValueError(f"env.green must be more than 2 * grab_radius from env.blue, got {list(starts['green'])}")
+            raise ValueError(f"env.green must be more than 2 * grab_radius from env.blue, got {starts['green'].tolist()}")
         pitches = {}
         for key, value in (("blue_pitch", blue_pitch), ("green_pitch", green_pitch)):
-            lo, hi = _vector(key, value, 2)
+            lo, hi = _vector(key, value, 2).tolist()
             if not 0 <= lo < hi <= 127:
                 raise ValueError(f"env.{key} must be MIDI numbers (low, high) with 0 <= low < high <= 127, got {[lo, hi]}")
             pitches[key] = (lo, hi)
-        i_lo, i_hi = _vector("intensity", intensity, 2)
+        i_lo, i_hi = _vector("intensity", intensity, 2).tolist()
         if not i_lo < i_hi <= 0:
             raise ValueError(f"env.intensity must be dB levels (low, high) with low < high <= 0, got {[i_lo, i_hi]}")
         if not note_duration > 0.01:
