@@ -19,7 +19,9 @@ and implements
   observe every outcome space.  Invalid actions raise ``ValueError`` before
   anything moves.
 * ``observe() -> Observation``: the outcomes of the current state without acting.
-* ``render(actions, path)``: reset, execute and draw the episode to a PNG.
+* ``render(actions, path)``: reset, execute and draw the episode to a PNG;
+  ``render_sound(actions, path)`` likewise to a WAV, for an environment that
+  makes sounds (the others raise ``NotImplementedError``).
 * ``get_state() / set_state(state)``: what a checkpoint needs to continue
   identically (JSON-able values and numpy arrays).
 
@@ -53,6 +55,18 @@ class Observation:
     outcomes: dict[str, np.ndarray]
     changed: dict[str, bool]
     trace: dict = field(default_factory=dict)
+
+
+def outcome_changed(value: np.ndarray, rest: np.ndarray) -> bool:
+    """``changed`` of an outcome: it has a value (no NaN) that differs from its value at reset by more than 1e-9
+    (any value differs from a NaN at reset).  Plain Python: outcomes are a few numbers, checked every episode."""
+    changed = False
+    for x, y in zip(np.ravel(value).tolist(), np.ravel(rest).tolist()):
+        if x != x:
+            return False
+        if not abs(x - y) <= 1e-9:
+            changed = True
+    return changed
 
 
 class Environment(ABC):
@@ -98,6 +112,10 @@ class Environment(ABC):
     def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
         """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
         raise NotImplementedError(f"{type(self).__name__} does not render")
+
+    def render_sound(self, actions: np.ndarray, path: str | Path) -> Path:
+        """Reset, execute ``actions`` and write the sounds the episode made to the WAV ``path``."""
+        raise NotImplementedError(f"{type(self).__name__} makes no sound")
 
     def get_state(self) -> dict:
         """Everything needed to continue identically after a checkpoint: JSON-able values and numpy arrays.
