@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from .arm_pen_joysticks import ArmPenJoysticks
 from .base import Environment, Observation
+from .mobile_push import MobilePush
 
 ENVIRONMENTS: dict[str, type[Environment]] = {
     ArmPenJoysticks.name: ArmPenJoysticks,
+    MobilePush.name: MobilePush,
 }
 
 

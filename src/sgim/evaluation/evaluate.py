@@ -3,7 +3,10 @@
 For every test goal w of every space the learner gives its best means (no
 noise, no learning, memory unchanged); the environment executes it from a
 reset and the normalised distance d(w, reached) is recorded (see
-:mod:`sgim.competence`).  A space with no known means is judged on the
+:mod:`sgim.competence`).  Test goal i of every space starts from
+``env.reset(seed=i)``: in an environment whose context is drawn at reset or
+whose world persists across episodes (Setup3), every goal starts from the
+same world at every evaluation, whatever the goals tried before it.  A space with no known means is judged on the
 outcome of doing nothing (``env.observe()`` after a reset).
 """
 
@@ -36,7 +39,7 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
         reached = np.empty_like(g)
         lengths = np.zeros(len(g))
         for i, means in enumerate(learner.exploit(space_name, g)):
-            env.reset()
+            env.reset(seed=i)
             if means is None:
                 obs = env.observe()
             else:

@@ -1,8 +1,12 @@
 """Test goals: a fixed set per outcome space, spread over what is reachable, shipped as data.
 
-``generate(env, n, seed)`` makes them reproducibly: for each space it runs
-the environment's scripted solver (``env.demonstrate``) on random targets
-drawn from ``numpy.random.default_rng(seed)`` and keeps the outcomes that
+``generate(env, n, seed)`` makes them reproducibly: for each space, from a
+freshly seeded ``env.reset(seed=s)`` (s from ``default_rng([seed, 1])``: the
+same starting distribution as evaluation, see :mod:`sgim.evaluation.evaluate`,
+also for environments whose world persists across resets), it runs the
+environment's scripted solver (``env.demonstrate``, which plans from the
+current state without changing it) on random targets drawn from
+``numpy.random.default_rng(seed)``, executes it and keeps the outcomes that
 really changed the space, until it has ``n``.  The files under
 ``sgim/data/test_goals/<env>.npz`` are made by ``scripts/make_test_goals.py``
 (default n = 100, seed = 2024) and loaded by :func:`load`.
@@ -22,12 +26,13 @@ DEFAULT_SEED = 2024
 
 def generate(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, max_tries: int = 50) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
+    worlds = np.random.default_rng([seed, 1])
     goals: dict[str, np.ndarray] = {}
     for space in env.outcome_spaces:
         kept: list[np.ndarray] = []
         for _ in range(n * max_tries):
+            env.reset(seed=int(worlds.integers(2**31)))
             actions = env.demonstrate(space, rng)
-            env.reset()
             obs = env.execute(actions)
             if obs.changed[space]:
                 kept.append(obs.outcomes[space])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 
 from ..experiments.files import atomic_path
 
@@ -69,6 +70,63 @@ def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
     return path
 
 
+def render_push_episode(env, obs, path: Path, title: str = "") -> Path:
+    """Setup3: walls, obstacles (red), cylinders (green, radius written), button, robot and object paths."""
+    plt = _pyplot()
+    from matplotlib.colors import to_rgb
+    from matplotlib.patches import Circle, Rectangle
+
+    def shade(base, light, code):
+        a, b = np.array(to_rgb(base)), np.array(to_rgb(light))
+        return tuple(a + (b - a) * (1 - float(code)))
+
+    W, H = env.physics.width, env.physics.height
+    start, end, R = obs.trace["start"], env.world, env.physics.robot_radius
+    robot_paths, cyl_paths = obs.trace["robot"], obs.trace["cylinders"]
+    fig, ax = plt.subplots(figsize=(6.4, 6.8))
+    m = 0.04 * max(W, H)
+    ax.add_patch(Rectangle((-m, -m), W + 2 * m, H + 2 * m, color="#555555", zorder=0))
+    ax.add_patch(Rectangle((0, 0), W, H, color="#f7f7f2", zorder=0))
+    for j, (c, r) in enumerate(zip(end.obstacles, end.obstacle_radius)):
+        ax.add_patch(Circle(c, r, color=shade("#b2182b", "#f4a582", end.obstacle_colour[j]), ec="#67001f",
+                            hatch="xx", zorder=2, label="fixed obstacle" if j == 0 else None))
+        ax.annotate(f"r={r:.0f}", c + [0, -r - 11], ha="center", fontsize=7, color="#67001f")
+    b = env.button
+    pressed = bool(obs.outcomes["button"][0])
+    ax.plot(*b, "s", ms=11, mfc="#ffd92f" if pressed else "#fff7bc", mec="#b8860b", mew=1.5, zorder=3,
+            label="button (pressed)" if pressed else "button")
+    for i in range(env.n_cyl):
+        colour = shade("#1b7837", "#a6dba0", end.cylinder_colour[i])
+        r = end.cylinder_radius[i]
+        ax.add_patch(Circle(start.cylinders[i], r, fill=False, ec=colour, ls="--", lw=1, zorder=2,
+                            label="cylinder at start" if i == 0 else None))
+        path_i = np.vstack([p[:, i] for p in cyl_paths])
+        ax.plot(path_i[:, 0], path_i[:, 1], "-", color=colour, lw=1.2, zorder=3)
+        c = end.cylinders[i]
+        ax.add_patch(Circle(c, r, color=colour, alpha=0.85, zorder=4, label="cylinder at end" if i == 0 else None))
+        ax.plot([c[0], c[0] + r * np.cos(end.angles[i])], [c[1], c[1] + r * np.sin(end.angles[i])], "-",
+                color="white", lw=1, zorder=5)
+        ax.annotate(f"{i + 1}: r={r:.0f}", c + [0, r + 4], ha="center", fontsize=8, color="#00441b", zorder=6)
+    ax.add_patch(Circle(start.robot, R, fill=False, ec="#2166ac", ls="--", lw=1, zorder=2, label="robot at start"))
+    n = len(robot_paths)
+    for k, p in enumerate(robot_paths):
+        ax.plot(p[:, 0], p[:, 1], "-", color="#2166ac", lw=1.8, alpha=0.45 + 0.55 * (k + 1) / n, zorder=5,
+                label="robot path" if k == 0 else None)
+        ax.plot(*p[-1], "o", color="#2166ac", ms=3, zorder=6)
+        ax.annotate(str(k + 1), p[-1] + [4, 4], fontsize=8, color="#053061", zorder=7)
+    ax.add_patch(Circle(end.robot, R, color="#4393c3", alpha=0.6, zorder=5, label="robot at end"))
+    ax.set_xlim(-m, W + m)
+    ax.set_ylim(-m, H + m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (u)")
+    ax.set_ylabel("y (u)")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=7.5, ncol=4, frameon=False)
+    ax.set_title(title or f"{env.name}: {n} primitive(s), button {'pressed' if pressed else 'not pressed'}",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def save_figure(fig, path: Path) -> Path:
     """Save a matplotlib figure atomically as PNG and close it."""
     plt = _pyplot()
@@ -78,4 +136,4 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
-__all__ = ["render_arm_episode", "save_figure"]
+__all__ = ["render_arm_episode", "render_push_episode", "save_figure"]

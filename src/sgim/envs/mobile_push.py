@@ -1,0 +1,344 @@
+"""Setup3 ``mobile-push``: a holonomic robot, movable green cylinders, fixed red obstacles, walls and a button.
+
+The paper's Fig. 3 (Manoury et al., CHIME).  A top-down 2-D world simulated
+with pymunk (gravity 0): see :mod:`sgim.envs.push_physics` for the physical
+model.  Units: world units ``u`` and seconds.  Defaults follow the CHIME
+author's public code where it gives a figure (robot radius 20, cylinders of
+radius 10 to 22 and mass 1, elasticity 0.95, friction 0.9, damping 0.1, a
+primitive of 0.6 s in 0.05 s steps, positions reset every 10 episodes); the
+rest is ours.
+
+World
+    The box ``[0, width] x [0, height]`` (400 x 400) inside four walls.  The
+    robot is a disc of radius ``robot_radius`` (20) and mass ``robot_mass``
+    (20: the reference's 2000 against cylinders of mass 1 makes pymunk's
+    iterative solver squeeze cylinders through walls and obstacles).
+    ``cylinders`` (2) green movable cylinders of mass ``cylinder_mass`` (1),
+    ``obstacles`` (1) red fixed ones; every radius is drawn uniformly from
+    ``cylinder_radius`` (10, 22) or ``obstacle_radius`` (10, 22), every
+    colour code uniformly from [0, 1] (the shade of the green or red; no
+    physical effect, as colour in the paper).  The button is a point
+    ``button`` (300, 300) on the floor: it is pressed while a cylinder covers
+    it, ``pressed = any_i |c_i - button| < r_i``; nothing collides with it.
+
+Primitive (p = 2)
+    A wheel command ``a in [-1, 1]^2``: for ``duration`` (0.6 s) the wheels
+    drive the robot at ``v = speed * (a_x, a_y)`` (speed 200 u/s, so at most
+    120 u per axis, 30 % of the world), then for ``settle`` (1 s) they brake
+    while pushed objects slide on and slow down; physics in ``dt`` (0.05 s)
+    steps of ``substeps`` (5) sub-steps.  A compound action runs its
+    primitives one after the other; every primitive ends with all bodies at
+    rest.
+
+Reset schedule (the world persists)
+    ``reset()`` does not put things back: the world continues from where the
+    last episode left it, robot included, so objects can be pushed further
+    over consecutive episodes.  Every ``reset_every`` (10) episodes the world
+    is redrawn from ``np_random``: new radii and colours, the robot at
+    ``robot_start`` (the centre), obstacles and cylinders at uniform places
+    at least ``gap`` (5) apart and from the walls, no cylinder on the button
+    and no obstacle within reach of it.  Precisely: ``reset(seed)`` reseeds
+    and draws a world; an unseeded ``reset()`` redraws once the world has
+    served ``reset_every`` unseeded resets.
+
+Outcome spaces (at the end of the episode)
+    ================ === ======================================================
+    robot              2  robot position, in [0, width] x [0, height]
+    cylinder<i>        2  cylinder i's position, same box
+    cylinder<i>_rel    2  cylinder i minus robot, in [-width, width] x [-height, height]
+    button             1  1 while a cylinder covers the button, else 0
+    ================ === ======================================================
+
+    ``changed[k]``: the outcome differs from its value at the last reset (the
+    start of the episode, not the creation of the world) by more than
+    ``tolerance`` (0.5 u) in some coordinate (the button: differs at all).
+
+Context spaces (returned by ``reset``)
+    ``cylinder<i>_radius``, ``cylinder<i>_colour``; ``obstacle<j>`` (position),
+    ``obstacle<j>_radius``, ``obstacle<j>_colour``; and, since the world
+    persists, ``<k>_start`` for every outcome space k: its value at the start
+    of the episode.
+
+Ground truth hierarchy (documentation only; the learner is never told)
+    wheel command -> robot -> cylinder<i> (pushed by the robot) -> another
+    cylinder, or the button (pushed with a cylinder).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..spaces import ActionSpace, OutcomeSpace
+from .base import Environment, Observation
+from .push_physics import Physics, World
+
+_PLACE_TRIES = 10_000   # rejection-sampling attempts per object when a world is drawn
+
+
+class MobilePush(Environment):
+    """Setup3 (see the module docstring for world, primitive, reset schedule and spaces)."""
+
+    name = "mobile-push"
+    description = ("Setup3: holonomic robot pushing green cylinders of random size among red obstacles, "
+                   "a button; the world persists over reset_every episodes (pymunk)")
+
+    def __init__(
+        self,
+        width: float = 400.0,
+        height: float = 400.0,
+        cylinders: int = 2,
+        obstacles: int = 1,
+        robot_radius: float = 20.0,
+        robot_mass: float = 20.0,
+        motor_force: float = 1e5,
+        speed: float = 200.0,
+        cylinder_radius: tuple[float, float] = (10.0, 22.0),
+        cylinder_mass: float = 1.0,
+        obstacle_radius: tuple[float, float] = (10.0, 22.0),
+        elasticity: float = 0.95,
+        friction: float = 0.9,
+        damping: float = 0.1,
+        duration: float = 0.6,
+        settle: float = 1.0,
+        dt: float = 0.05,
+        substeps: int = 5,
+        iterations: int = 10,
+        reset_every: int = 10,
+        robot_start: tuple[float, float] = (200.0, 200.0),
+        button: tuple[float, float] = (300.0, 300.0),
+        gap: float = 5.0,
+        tolerance: float = 0.5,
+        demo_primitives: int = 8,
+    ) -> None:
+        super().__init__()
+        p = dict(
+            width=_num("width", width, 0), height=_num("height", height, 0),
+            cylinders=_int("cylinders", cylinders, 1), obstacles=_int("obstacles", obstacles, 0),
+            robot_radius=_num("robot_radius", robot_radius, 0), robot_mass=_num("robot_mass", robot_mass, 0),
+            motor_force=_num("motor_force", motor_force, 0), speed=_num("speed", speed, 0),
+            cylinder_radius=_range("cylinder_radius", cylinder_radius),
+            cylinder_mass=_num("cylinder_mass", cylinder_mass, 0),
+            obstacle_radius=_range("obstacle_radius", obstacle_radius),
+            elasticity=_num("elasticity", elasticity, 0, 1, strict=False),
+            friction=_num("friction", friction, 0, strict=False),
+            damping=_num("damping", damping, 0, 1, strict=False),
+            duration=_num("duration", duration, 0), settle=_num("settle", settle, 0, strict=False),
+            dt=_num("dt", dt, 0), substeps=_int("substeps", substeps, 1), iterations=_int("iterations", iterations, 1),
+            reset_every=_int("reset_every", reset_every, 1),
+            robot_start=_point("robot_start", robot_start), button=_point("button", button),
+            gap=_num("gap", gap, 0, strict=False), tolerance=_num("tolerance", tolerance, 0, strict=False),
+            demo_primitives=_int("demo_primitives", demo_primitives, 1),
+        )
+        for key in ("duration", "settle"):
+            steps = p[key] / p["dt"]
+            if abs(steps - round(steps)) > 1e-9:
+                raise ValueError(f"env.{key} must be a whole number of env.dt steps, got {p[key]} with dt {p['dt']}")
+        W, H, R = p["width"], p["height"], p["robot_radius"]
+        for key in ("robot_start", "button"):
+            x, y = p[key]
+            if not (R <= x <= W - R and R <= y <= H - R):
+                raise ValueError(f"env.{key} must lie at least robot_radius inside the world, got {p[key]}")
+        if max(p["cylinder_radius"][1], p["obstacle_radius"][1], R) * 2 >= min(W, H):
+            raise ValueError("env.width and env.height must exceed every object's diameter")
+        self._params = p
+        self.n_cyl, self.n_obs = p["cylinders"], p["obstacles"]
+        self.reset_every = p["reset_every"]
+        self.tolerance = p["tolerance"]
+        self.demo_primitives = p["demo_primitives"]
+        self.gap = p["gap"]
+        self.robot_start = np.array(p["robot_start"])
+        self.button = np.array(p["button"])
+        self.physics = Physics(
+            width=W, height=H, robot_radius=R, robot_mass=p["robot_mass"], motor_force=p["motor_force"],
+            speed=p["speed"], cylinder_mass=p["cylinder_mass"], elasticity=p["elasticity"], friction=p["friction"],
+            damping=p["damping"], duration=p["duration"], settle=p["settle"], dt=p["dt"], substeps=p["substeps"],
+            iterations=p["iterations"])
+        self.action_space = ActionSpace(-np.ones(2), np.ones(2))
+        box = ([0.0, 0.0], [W, H])
+        spaces = [OutcomeSpace(*box, name="robot", description="robot position")]
+        for i in range(1, self.n_cyl + 1):
+            spaces.append(OutcomeSpace(*box, name=f"cylinder{i}", description=f"cylinder {i} position"))
+            spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel",
+                                       description=f"cylinder {i} position minus robot position"))
+        spaces.append(OutcomeSpace([0.0], [1.0], name="button", description="1 while a cylinder covers the button"))
+        self.outcome_spaces = {s.name: s for s in spaces}
+        ctx = []
+        for kind, n, (_, r_hi) in (("cylinder", self.n_cyl, p["cylinder_radius"]),
+                                    ("obstacle", self.n_obs, p["obstacle_radius"])):
+            for i in range(1, n + 1):
+                if kind == "obstacle":
+                    ctx.append(OutcomeSpace(*box, name=f"obstacle{i}", description=f"obstacle {i} position"))
+                ctx.append(OutcomeSpace([0.0], [r_hi], name=f"{kind}{i}_radius", description=f"{kind} {i} radius"))
+                ctx.append(OutcomeSpace([0.0], [1.0], name=f"{kind}{i}_colour",
+                                        description=f"{kind} {i} colour code (shade, no physical effect)"))
+        for s in spaces:
+            ctx.append(OutcomeSpace(s.low, s.high, name=f"{s.name}_start", description=f"{s.description} at episode start"))
+        self.context_spaces = {s.name: s for s in ctx}
+        self.reset(seed=0)
+
+    def parameters(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in self._params.items()}
+
+    # ----------------------------------------------------------------- contract
+    def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
+        """Continue the world, or redraw it when it has served ``reset_every`` resets (or with a seed)."""
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+            self.world = self._draw_world()
+            self.resets_left = self.reset_every
+        else:
+            if self.resets_left == 0:
+                self.world = self._draw_world()
+                self.resets_left = self.reset_every
+            self.resets_left -= 1
+        self.start = self.world.copy()
+        self._start_outcomes = self._outcomes(self.start)
+        return self.context()
+
+    def context(self) -> dict[str, np.ndarray]:
+        """The context of the current episode: object properties and every outcome at the episode's start."""
+        w, ctx = self.start, {}
+        for i in range(self.n_cyl):
+            ctx[f"cylinder{i + 1}_radius"] = w.cylinder_radius[i:i + 1].copy()
+            ctx[f"cylinder{i + 1}_colour"] = w.cylinder_colour[i:i + 1].copy()
+        for j in range(self.n_obs):
+            ctx[f"obstacle{j + 1}"] = w.obstacles[j].copy()
+            ctx[f"obstacle{j + 1}_radius"] = w.obstacle_radius[j:j + 1].copy()
+            ctx[f"obstacle{j + 1}_colour"] = w.obstacle_colour[j:j + 1].copy()
+        ctx.update({f"{k}_start": v.copy() for k, v in self._start_outcomes.items()})
+        return ctx
+
+    def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
+        actions = self.action_space.check_compound(actions)
+        trace = {} if record else None
+        for a in actions:
+            self.world = self.physics.primitive(self.world, a, trace)
+        obs = self.observe()
+        if record:
+            obs.trace = {**trace, "commands": actions.copy(), "start": self.start.copy()}
+        return obs
+
+    def observe(self) -> Observation:
+        outcomes = self._outcomes(self.world)
+        changed = {k: _differs(v, self._start_outcomes[k], 0.0 if k == "button" else self.tolerance)
+                   for k, v in outcomes.items()}
+        return Observation(outcomes, changed)
+
+    def get_state(self) -> dict:
+        """Generator, reset counter, the world and the world at the episode's start (bodies are at rest
+        between episodes, so positions and angles are the whole physical state)."""
+        return {"np_random": self.np_random.bit_generator.state, "resets_left": int(self.resets_left),
+                **self.world.to_dict("world."), **self.start.to_dict("start.")}
+
+    def set_state(self, state: dict) -> None:
+        self.np_random.bit_generator.state = state["np_random"]
+        self.resets_left = int(state["resets_left"])
+        self.world = World.from_dict(state, "world.")
+        self.start = World.from_dict(state, "start.")
+        self._start_outcomes = self._outcomes(self.start)
+
+    # ------------------------------------------------------------------ the world
+    def _outcomes(self, w: World) -> dict[str, np.ndarray]:
+        out = {"robot": w.robot.copy()}
+        for i in range(self.n_cyl):
+            out[f"cylinder{i + 1}"] = w.cylinders[i].copy()
+            out[f"cylinder{i + 1}_rel"] = w.cylinders[i] - w.robot
+        out["button"] = np.array([float(self.pressed(w))])
+        return out
+
+    def pressed(self, w: World | None = None) -> bool:
+        """Whether a cylinder covers the button: any_i |c_i - button| < r_i."""
+        w = self.world if w is None else w
+        return bool(np.any(np.linalg.norm(w.cylinders - self.button, axis=1) < w.cylinder_radius))
+
+    def _draw_world(self) -> World:
+        rng, p = self.np_random, self._params
+        r_cyl = rng.uniform(*p["cylinder_radius"], self.n_cyl)
+        r_obs = rng.uniform(*p["obstacle_radius"], self.n_obs)
+        c_cyl, c_obs = rng.random(self.n_cyl), rng.random(self.n_obs)
+        placed = [(self.robot_start, self.physics.robot_radius)]
+        reach = 2 * p["cylinder_radius"][1]     # a cylinder must fit on the button between obstacles
+        obs = [self._place(r, placed, self.button, r + reach + self.gap) for r in r_obs]
+        cyl = [self._place(r, placed, self.button, r + self.gap) for r in r_cyl]
+        return World(robot=self.robot_start.copy(), cylinders=np.array(cyl).reshape(-1, 2),
+                     angles=np.zeros(self.n_cyl), cylinder_radius=r_cyl, cylinder_colour=c_cyl,
+                     obstacles=np.array(obs).reshape(-1, 2), obstacle_radius=r_obs, obstacle_colour=c_obs)
+
+    def _place(self, r: float, placed: list, button: np.ndarray, button_clear: float) -> np.ndarray:
+        """A uniform centre for a disc of radius r: ``gap`` from the walls and from every placed disc."""
+        lo = r + self.gap
+        hi = np.array([self.physics.width, self.physics.height]) - lo
+        for _ in range(_PLACE_TRIES):
+            c = lo + self.np_random.random(2) * (hi - lo)
+            if np.linalg.norm(c - button) >= button_clear and all(
+                    np.linalg.norm(c - q) >= r + rq + self.gap for q, rq in placed):
+                placed.append((c, r))
+                return c
+        raise RuntimeError(f"env: cannot place {len(placed)} objects in a {self.physics.width} x {self.physics.height}"
+                           " world; enlarge env.width/env.height or lower env.cylinders/env.obstacles/env.gap")
+
+    # ------------------------------------------------------------ scripted solver
+    def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
+        """Scripted compound action (at most ``demo_primitives``) for a random target of ``space``,
+        planned from the current world by simulating it (the world itself is not changed):
+
+        robot: drive to a random free point, straight, around the fixed obstacles;
+        cylinder<i>: get behind cylinder i (around it) and push it towards a random point, each push
+        chosen among candidate commands by its simulated result; cylinder<i>_rel: drive the robot to
+        ``c_i - rel`` for a random relative position ``rel``; button: push the cylinder nearest to it
+        onto it.
+        """
+        from .push_solver import PushSolver
+
+        if space not in self.outcome_spaces:
+            raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(self.outcome_spaces)}")
+        return PushSolver(self).demonstrate(space, rng)
+
+    # ---------------------------------------------------------------- rendering
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+        from ..report.draw import render_push_episode
+
+        self.reset()
+        obs = self.execute(actions, record=True)
+        return render_push_episode(self, obs, Path(path), title)
+
+
+def _differs(value: np.ndarray, start: np.ndarray, tol: float) -> bool:
+    return bool(np.max(np.abs(value - start)) > tol)
+
+
+def _num(key: str, v, low: float, high: float = np.inf, strict: bool = True) -> float:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+    ok = ok and (v > low if strict else v >= low) and v <= high
+    if not ok:
+        rule = f"{'>' if strict else '>='} {low}" + (f" and <= {high}" if np.isfinite(high) else "")
+        raise ValueError(f"env.{key} must be a number {rule}, got {v!r}")
+    return float(v)
+
+
+def _int(key: str, v, low: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+        raise ValueError(f"env.{key} must be an integer >= {low}, got {v!r}")
+    return int(v)
+
+
+def _range(key: str, v) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in v)
+    except (TypeError, ValueError):
+        raise ValueError(f"env.{key} must be a pair [low, high], got {v!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+        raise ValueError(f"env.{key} must satisfy 0 < low <= high, got {v!r}")
+    return lo, hi
+
+
+def _point(key: str, v) -> tuple[float, float]:
+    try:
+        x, y = (float(t) for t in v)
+    except (TypeError, ValueError):
+        raise ValueError(f"env.{key} must be a point [x, y], got {v!r}") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise ValueError(f"env.{key} must be finite, got {v!r}")
+    return x, y

@@ -1,0 +1,173 @@
+"""The scripted solver of Setup3 (``MobilePush.demonstrate``): closed-loop plans simulated with the env's physics.
+
+Each primitive of a plan is chosen from the world that the previous ones
+left, simulated with the environment's own :class:`~sgim.envs.push_physics.Physics`
+(a primitive is a pure function of the world, so executing the plan from the
+same world reproduces the simulation exactly).  Plans stop at
+``env.demo_primitives`` primitives or when they make no more progress.
+
+* drive to a point q: command ``clip((w - robot) / (speed * duration), -1, 1)``
+  towards the next waypoint w, where w = q unless the straight path passes
+  within ``clear`` of a disc to avoid (a fixed obstacle, or the cylinder to be
+  pushed); then w is the point at ``1.1 * clear`` from the disc's centre on
+  the path's side;
+* push cylinder i to t: get to ``c_i - u (robot_radius + r_i + 4)``, u the
+  direction of ``t - c_i`` or, when the robot has no room there (a wall, an
+  obstacle), the nearest of ``DIRECTIONS`` around it that has; then among the commands ``m * rot(u, phi) /
+  max|rot(u, phi)|`` (``m`` in ``MAGNITUDES``, ``phi`` in ``ANGLES``) take the
+  one whose simulated end puts c_i nearest t; repeat.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .push_physics import World
+
+MAGNITUDES = np.linspace(0.1, 1.0, 10)        # push command sizes tried (fraction of full speed)
+ANGLES = np.radians([-8.0, 0.0, 8.0])         # push directions tried around the chosen one
+DIRECTIONS = np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75])   # chosen one: first with room behind
+BEHIND = 4.0                                  # gap robot-cylinder (u) before a push
+AT = 3.0                                      # the robot is at a waypoint within this distance (u)
+REACHED = 3.0                                 # a cylinder is at its target within this distance (u)
+
+
+class PushSolver:
+    """Plans for ``env`` (a :class:`~sgim.envs.mobile_push.MobilePush`) from its current world."""
+
+    def __init__(self, env) -> None:
+        self.env = env
+        self.phys = env.physics
+        self.R = self.phys.robot_radius
+        self.size = np.array([self.phys.width, self.phys.height])
+        self.max_n = env.demo_primitives
+
+    def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
+        """The plan for a random target of ``space``; the target is left in ``self.target`` (in the space)."""
+        world, plan = self.env.world.copy(), []
+        if space == "robot":
+            self.target = self.free_point(world, self.R, rng)
+            self.drive(world, self.target, plan, self.obstacles(world))
+        elif space == "button":
+            i = int(np.argmin(np.linalg.norm(world.cylinders - self.env.button, axis=1)))
+            self.target = np.ones(1)
+            self.push(world, i, self.env.button, plan, done=self.env.pressed)
+        elif space.endswith("_rel"):
+            i = int(space[len("cylinder"):-len("_rel")]) - 1
+            c, r = world.cylinders[i], world.cylinder_radius[i]
+            robot = self.robot_near(world, c, r, rng)
+            self.target = c - robot
+            self.drive(world, robot, plan, [(c, self.R + r + 1.0)] + self.obstacles(world))
+        else:
+            i = int(space[len("cylinder"):]) - 1
+            self.target = self.free_point(world, world.cylinder_radius[i], rng)
+            self.push(world, i, self.target, plan)
+        return np.array(plan) if plan else np.zeros((1, 2))
+
+    # ---------------------------------------------------------------- targets
+    def obstacles(self, world: World) -> list[tuple[np.ndarray, float]]:
+        return [(c, self.R + r + 2.0) for c, r in zip(world.obstacles, world.obstacle_radius)]
+
+    def free_point(self, world: World, r: float, rng: np.random.Generator) -> np.ndarray:
+        """A uniform centre for a disc of radius r inside the walls, clear of the fixed obstacles."""
+        lo = r + self.env.gap
+        for _ in range(1000):
+            p = lo + rng.random(2) * (self.size - 2 * lo)
+            if all(np.linalg.norm(p - c) >= r + ro + self.env.gap for c, ro in zip(world.obstacles, world.obstacle_radius)):
+                return p
+        return world.robot.copy()
+
+    def robot_near(self, world: World, c: np.ndarray, r: float, rng: np.random.Generator) -> np.ndarray:
+        """A free robot position at a random offset from the cylinder at c (distance up to half the world)."""
+        near = self.R + r + self.env.gap
+        for _ in range(1000):
+            t, d = 2 * np.pi * rng.random(), near + rng.random() * (0.5 * self.size.min() - near)
+            p = c - d * np.array([np.cos(t), np.sin(t)])
+            if np.all(p >= self.R) and np.all(p <= self.size - self.R) and all(
+                    np.linalg.norm(p - o) >= clear for o, clear in self.obstacles(world)):
+                return p
+        return world.robot.copy()
+
+    def push_direction(self, world: World, c: np.ndarray, r: float, target: np.ndarray) -> np.ndarray | None:
+        """The push direction u nearest to c -> target (of ``DIRECTIONS`` around it) with room for the
+        robot behind the cylinder (inside the walls, clear of the obstacles); None if none gets closer."""
+        to = (target - c) / max(np.linalg.norm(target - c), 1e-9)
+        for phi in DIRECTIONS:
+            u = rotate(to, phi)
+            b = c - u * (self.R + r + BEHIND)
+            if np.all(b >= self.R) and np.all(b <= self.size - self.R) and all(
+                    np.linalg.norm(b - o) >= clear for o, clear in self.obstacles(world)):
+                return u
+        return None
+
+    # ---------------------------------------------------------------- plans
+    def drive(self, world: World, q: np.ndarray, plan: list, avoid: list, steps: int | None = None) -> World:
+        """Append primitives driving the robot to q (at most ``steps``); returns the world after them."""
+        for _ in range(self.max_n - len(plan) if steps is None else min(steps, self.max_n - len(plan))):
+            if np.max(np.abs(q - world.robot)) < 1.0:
+                break
+            w = waypoint(world.robot, q, avoid)
+            a = np.clip((w - world.robot) / self.phys.reach, -1.0, 1.0)
+            after = self.phys.primitive(world, a)
+            if np.linalg.norm(after.robot - world.robot) < 0.5:
+                break
+            world = after
+            plan.append(a)
+        return world
+
+    def push(self, world: World, i: int, target: np.ndarray, plan: list, done=None) -> World:
+        """Append primitives pushing cylinder i towards ``target`` until ``done(world)`` (default: within REACHED)."""
+        r = world.cylinder_radius[i]
+        done = done or (lambda w: np.linalg.norm(w.cylinders[i] - target) < REACHED)
+        while len(plan) < self.max_n and not done(world):
+            c = world.cylinders[i]
+            u = self.push_direction(world, c, r, target)
+            if u is None:
+                break                                       # no room behind it for any useful push
+            behind = c - u * (self.R + r + BEHIND)
+            if np.linalg.norm(world.robot - behind) > AT:
+                n = len(plan)
+                world = self.drive(world, behind, plan, [(c, self.R + r + 1.0)] + self.obstacles(world), steps=1)
+                if len(plan) == n:
+                    break
+                continue
+            best, best_d = None, np.linalg.norm(target - c) - 0.5
+            for phi in ANGLES:
+                v = rotate(u, phi)
+                for m in MAGNITUDES:
+                    a = m * v / np.max(np.abs(v))
+                    after = self.phys.primitive(world, a)
+                    d = np.linalg.norm(target - after.cylinders[i])
+                    if d < best_d:
+                        best, best_d = (a, after), d
+            if best is None:
+                break
+            plan.append(best[0])
+            world = best[1]
+        return world
+
+
+def rotate(u: np.ndarray, phi: float) -> np.ndarray:
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([c * u[0] - s * u[1], s * u[0] + c * u[1]])
+
+
+def waypoint(p: np.ndarray, q: np.ndarray, discs: list[tuple[np.ndarray, float]]) -> np.ndarray:
+    """q, or a point beside the first disc (centre, clear) that the segment p -> q passes within ``clear`` of."""
+    d = q - p
+    L2 = float(d @ d)
+    if L2 < 1e-12:
+        return q
+    first, t_first = None, np.inf
+    for c, clear in discs:
+        t = float(np.clip((c - p) @ d / L2, 0.0, 1.0))
+        close = p + t * d
+        if 0.0 < t < 1.0 and np.linalg.norm(close - c) < clear and t < t_first:
+            first, t_first = (c, clear, close), t
+    if first is None:
+        return q
+    c, clear, close = first
+    n = close - c
+    if np.linalg.norm(n) < 1e-9:
+        n = np.array([-d[1], d[0]])
+    return c + 1.1 * clear * n / np.linalg.norm(n)
