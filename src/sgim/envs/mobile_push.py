@@ -66,6 +66,7 @@ Ground truth hierarchy (documentation only; the learner is never told)
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -112,25 +113,9 @@ class MobilePush(Environment):
         tolerance: float = 0.5,
         demo_primitives: int = 8,
     ) -> None:
+        given = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         super().__init__()
-        p = dict(
-            width=_num("width", width, 0), height=_num("height", height, 0),
-            cylinders=_int("cylinders", cylinders, 1), obstacles=_int("obstacles", obstacles, 0),
-            robot_radius=_num("robot_radius", robot_radius, 0), robot_mass=_num("robot_mass", robot_mass, 0),
-            motor_force=_num("motor_force", motor_force, 0), speed=_num("speed", speed, 0),
-            cylinder_radius=_range("cylinder_radius", cylinder_radius),
-            cylinder_mass=_num("cylinder_mass", cylinder_mass, 0),
-            obstacle_radius=_range("obstacle_radius", obstacle_radius),
-            elasticity=_num("elasticity", elasticity, 0, 1, strict=False),
-            friction=_num("friction", friction, 0, strict=False),
-            damping=_num("damping", damping, 0, 1, strict=False),
-            duration=_num("duration", duration, 0), settle=_num("settle", settle, 0, strict=False),
-            dt=_num("dt", dt, 0), substeps=_int("substeps", substeps, 1), iterations=_int("iterations", iterations, 1),
-            reset_every=_int("reset_every", reset_every, 1),
-            robot_start=_point("robot_start", robot_start), button=_point("button", button),
-            gap=_num("gap", gap, 0, strict=False), tolerance=_num("tolerance", tolerance, 0, strict=False),
-            demo_primitives=_int("demo_primitives", demo_primitives, 1),
-        )
+        p = {key: check(key, given[key]) for key, check in _RULES.items()}
         for key in ("duration", "settle"):
             steps = p[key] / p["dt"]
             if abs(steps - round(steps)) > 1e-9:
@@ -150,11 +135,7 @@ class MobilePush(Environment):
         self.gap = p["gap"]
         self.robot_start = np.array(p["robot_start"])
         self.button = np.array(p["button"])
-        self.physics = Physics(
-            width=W, height=H, robot_radius=R, robot_mass=p["robot_mass"], motor_force=p["motor_force"],
-            speed=p["speed"], cylinder_mass=p["cylinder_mass"], elasticity=p["elasticity"], friction=p["friction"],
-            damping=p["damping"], duration=p["duration"], settle=p["settle"], dt=p["dt"], substeps=p["substeps"],
-            iterations=p["iterations"])
+        self.physics = Physics(**{f.name: p[f.name] for f in fields(Physics)})
         self.action_space = ActionSpace(-np.ones(2), np.ones(2))
         box = ([0.0, 0.0], [W, H])
         spaces = [OutcomeSpace(*box, name="robot", description="robot position")]
@@ -309,36 +290,54 @@ def _differs(value: np.ndarray, start: np.ndarray, tol: float) -> bool:
     return bool(np.max(np.abs(value - start)) > tol)
 
 
-def _num(key: str, v, low: float, high: float = np.inf, strict: bool = True) -> float:
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
-    ok = ok and (v > low if strict else v >= low) and v <= high
-    if not ok:
-        rule = f"{'>' if strict else '>='} {low}" + (f" and <= {high}" if np.isfinite(high) else "")
-        raise ValueError(f"env.{key} must be a number {rule}, got {v!r}")
-    return float(v)
+def _num(low: float, high: float = np.inf, strict: bool = True):
+    """Rule: a finite number > low (>= low unless strict), <= high."""
+    rule = f"{'>' if strict else '>='} {low}" + (f" and <= {high}" if np.isfinite(high) else "")
+
+    def check(key: str, v) -> float:
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+        if not (ok and (v > low if strict else v >= low) and v <= high):
+            raise ValueError(f"env.{key} must be a number {rule}, got {v!r}")
+        return float(v)
+
+    return check
 
 
-def _int(key: str, v, low: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-        raise ValueError(f"env.{key} must be an integer >= {low}, got {v!r}")
-    return int(v)
+def _int(low: int):
+    """Rule: an integer >= low."""
+    def check(key: str, v) -> int:
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise ValueError(f"env.{key} must be an integer >= {low}, got {v!r}")
+        return int(v)
+
+    return check
+
+
+def _pair(key: str, v) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in v)
+    except (TypeError, ValueError):
+        raise ValueError(f"env.{key} must be a pair of numbers, got {v!r}") from None
+    if not (np.isfinite(a) and np.isfinite(b)):
+        raise ValueError(f"env.{key} must be finite, got {v!r}")
+    return a, b
 
 
 def _range(key: str, v) -> tuple[float, float]:
-    try:
-        lo, hi = (float(x) for x in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"env.{key} must be a pair [low, high], got {v!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+    """Rule: a pair [low, high] with 0 < low <= high."""
+    lo, hi = _pair(key, v)
+    if not 0 < lo <= hi:
         raise ValueError(f"env.{key} must satisfy 0 < low <= high, got {v!r}")
     return lo, hi
 
 
-def _point(key: str, v) -> tuple[float, float]:
-    try:
-        x, y = (float(t) for t in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"env.{key} must be a point [x, y], got {v!r}") from None
-    if not (np.isfinite(x) and np.isfinite(y)):
-        raise ValueError(f"env.{key} must be finite, got {v!r}")
-    return x, y
+# every constructor parameter and its rule (ValueError naming env.<key> otherwise)
+_RULES = {
+    "width": _num(0), "height": _num(0), "cylinders": _int(1), "obstacles": _int(0),
+    "robot_radius": _num(0), "robot_mass": _num(0), "motor_force": _num(0), "speed": _num(0),
+    "cylinder_radius": _range, "cylinder_mass": _num(0), "obstacle_radius": _range,
+    "elasticity": _num(0, 1, strict=False), "friction": _num(0, strict=False), "damping": _num(0, 1, strict=False),
+    "duration": _num(0), "settle": _num(0, strict=False), "dt": _num(0), "substeps": _int(1),
+    "iterations": _int(1), "reset_every": _int(1), "robot_start": _pair, "button": _pair,
+    "gap": _num(0, strict=False), "tolerance": _num(0, strict=False), "demo_primitives": _int(1),
+}

@@ -26,7 +26,7 @@ from .push_physics import World
 
 MAGNITUDES = np.linspace(0.1, 1.0, 10)        # push command sizes tried (fraction of full speed)
 ANGLES = np.radians([-8.0, 0.0, 8.0])         # push directions tried around the chosen one
-DIRECTIONS = np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75])   # chosen one: first with room behind
+DIRECTIONS = np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75, 90, -90])  # first with room behind
 BEHIND = 4.0                                  # gap robot-cylinder (u) before a push
 AT = 3.0                                      # the robot is at a waypoint within this distance (u)
 REACHED = 3.0                                 # a cylinder is at its target within this distance (u)
@@ -88,16 +88,17 @@ class PushSolver:
                 return p
         return world.robot.copy()
 
-    def push_direction(self, world: World, c: np.ndarray, r: float, target: np.ndarray) -> np.ndarray | None:
-        """The push direction u nearest to c -> target (of ``DIRECTIONS`` around it) with room for the
-        robot behind the cylinder (inside the walls, clear of the obstacles); None if none gets closer."""
+    def push_direction(self, world: World, c: np.ndarray, r: float, target: np.ndarray):
+        """(u, behind): the push direction nearest to c -> target (of ``DIRECTIONS`` around it) with room for
+        the robot at ``behind`` (inside the walls, or moved inside by less than r / 2, the push then
+        tilting a little; clear of the obstacles), or None if there is none."""
         to = (target - c) / max(np.linalg.norm(target - c), 1e-9)
         for phi in DIRECTIONS:
-            u = rotate(to, phi)
-            b = c - u * (self.R + r + BEHIND)
-            if np.all(b >= self.R) and np.all(b <= self.size - self.R) and all(
-                    np.linalg.norm(b - o) >= clear for o, clear in self.obstacles(world)):
-                return u
+            b = c - rotate(to, phi) * (self.R + r + BEHIND)
+            inside = np.clip(b, self.R, self.size - self.R)
+            if np.linalg.norm(inside - b) < 0.5 * r and all(
+                    np.linalg.norm(inside - o) >= clear for o, clear in self.obstacles(world)):
+                return (c - inside) / np.linalg.norm(c - inside), inside
         return None
 
     # ---------------------------------------------------------------- plans
@@ -121,10 +122,10 @@ class PushSolver:
         done = done or (lambda w: np.linalg.norm(w.cylinders[i] - target) < REACHED)
         while len(plan) < self.max_n and not done(world):
             c = world.cylinders[i]
-            u = self.push_direction(world, c, r, target)
-            if u is None:
+            found = self.push_direction(world, c, r, target)
+            if found is None:
                 break                                       # no room behind it for any useful push
-            behind = c - u * (self.R + r + BEHIND)
+            u, behind = found
             if np.linalg.norm(world.robot - behind) > AT:
                 n = len(plan)
                 world = self.drive(world, behind, plan, [(c, self.R + r + 1.0)] + self.obstacles(world), steps=1)

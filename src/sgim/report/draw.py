@@ -88,15 +88,16 @@ def render_push_episode(env, obs, path: Path, title: str = "") -> Path:
     ax.add_patch(Rectangle((-m, -m), W + 2 * m, H + 2 * m, color="#555555", zorder=0))
     ax.add_patch(Rectangle((0, 0), W, H, color="#f7f7f2", zorder=0))
     for j, (c, r) in enumerate(zip(end.obstacles, end.obstacle_radius)):
-        ax.add_patch(Circle(c, r, color=shade("#b2182b", "#f4a582", end.obstacle_colour[j]), ec="#67001f",
+        ax.add_patch(Circle(c, r, color=shade("#b2182b", "#e7787a", end.obstacle_colour[j]), ec="#67001f",
                             hatch="xx", zorder=2, label="fixed obstacle" if j == 0 else None))
         ax.annotate(f"r={r:.0f}", c + [0, -r - 11], ha="center", fontsize=7, color="#67001f")
     b = env.button
     pressed = bool(obs.outcomes["button"][0])
-    ax.plot(*b, "s", ms=11, mfc="#ffd92f" if pressed else "#fff7bc", mec="#b8860b", mew=1.5, zorder=3,
+    ax.plot(*b, "s", ms=10, mfc="#ffd92f" if pressed else "none", mec="#8c6d00", mew=1.8, zorder=8,
             label="button (pressed)" if pressed else "button")
+    ax.annotate("button", b + [9, -4], fontsize=7.5, color="#8c6d00", zorder=8)
     for i in range(env.n_cyl):
-        colour = shade("#1b7837", "#a6dba0", end.cylinder_colour[i])
+        colour = shade("#1b7837", "#7fbf7b", end.cylinder_colour[i])
         r = end.cylinder_radius[i]
         ax.add_patch(Circle(start.cylinders[i], r, fill=False, ec=colour, ls="--", lw=1, zorder=2,
                             label="cylinder at start" if i == 0 else None))
