@@ -30,6 +30,10 @@ clean:
 	rm -rf $(VENV) runs
 
 # Benchmarks (not part of make test): see benchmarks/*.py and benchmarks/results/
-.PHONY: bench-impb
+.PHONY: bench-impb bench-sgimpb bench-setup2
 bench-impb: $(VENV)/.installed
 	$(BIN)/python benchmarks/impb_setup1.py
+bench-sgimpb: $(VENV)/.installed
+	$(BIN)/python benchmarks/sgimpb_setup1.py
+bench-setup2: $(VENV)/.installed
+	$(BIN)/python benchmarks/setup2.py

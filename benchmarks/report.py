@@ -77,7 +77,7 @@ def write_report(root: Path, algos: list[str], results: Path, name: str, command
     n_seeds = {a: len(r) for a, r in runs.items()}
     episodes = runs[algos[0]][0]["episodes"]
     lines = [f"# {name}", "", f"Command: `{command}`", "", f"Machine: {machine}", "",
-             f"Environment arm-pen-joysticks, {episodes} episodes, seeds per algorithm: {n_seeds}.", "",
+             f"Environment {runs[algos[0]][0]['env']}, {episodes} episodes, seeds per algorithm: {n_seeds}.", "",
              "## Final test error per space (normalised distance, mean +- sem over seeds)", "",
              "| space | " + " | ".join(algos) + " |", "|---|" + "---|" * len(algos)]
     for space in spaces:
@@ -116,6 +116,16 @@ def write_report(root: Path, algos: list[str], results: Path, name: str, command
                 pairs[p] = pairs.get(p, 0.0) + v / len(runs[focus])
         top = ", ".join(f"{p} {v:.2f}" for p, v in sorted(pairs.items(), key=lambda kv: -kv[1]) if v >= 0.05)
         lines.append(f"- {space}: {top or '(solved by actions)'}")
+    if all("teacher_share" in r for r in runs[focus]):
+        teachers = sorted({t for r in runs[focus] for sh in r["teacher_share"].values() for t in sh} - {"none"})
+        asked = mean_sem([r["demonstrations_requested"] / r["episodes"] for r in runs[focus]])
+        lines += ["", f"## {focus}: who was asked (share of the task's episodes, mean over seeds)", "",
+                  f"Demonstrations requested: {asked[0]:.3f} +- {asked[1]:.3f} of all episodes.", "",
+                  "| space | " + " | ".join(teachers) + " | none |", "|---|" + "---|" * (len(teachers) + 1)]
+        for space in spaces:
+            cells = [np.mean([r["teacher_share"].get(space, {}).get(t, 0.0) for r in runs[focus]])
+                     for t in teachers + ["none"]]
+            lines.append(f"| {space} | " + " | ".join(f"{c:.3f}" for c in cells) + " |")
     lines += ["", f"![learning curves]({name}_curves.png)", ""]
     path = results / f"{name}.md"
     path.write_text("\n".join(lines) + "\n")

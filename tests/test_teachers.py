@@ -101,3 +101,21 @@ def test_sgim_pb_is_deterministic():
 def test_bad_teacher_declarations(key, value, message):
     with pytest.raises(ConfigError, match=message):
         make_learner("sgim-pb", "arm-pen-joysticks", overrides={key: value})
+
+
+def test_setup2_procedure_demonstrations_name_their_subgoals():
+    from sgim.envs import make_env
+
+    env = make_env("arm-sounds")
+    rng = np.random.default_rng(0)
+    procedure, actions = env.demonstrate_procedure("tune", rng)
+    env.reset()
+    reached = env.execute(actions).outcomes
+    assert procedure.spaces == ("blue_sound", "green_sound")
+    np.testing.assert_allclose(np.concatenate(procedure.goals), reached["tune"], atol=1e-9)
+    procedure, actions = env.demonstrate_procedure("green_sound", rng)
+    env.reset()
+    reached = env.execute(actions).outcomes
+    assert procedure.spaces == ("green", "hand")
+    np.testing.assert_allclose(reached["green_sound"], env.sound_at("green", procedure.goals[0]), atol=1e-9)
+    assert set(env.default_teachers()) == {"hand_teacher", "object_teacher", "sound_teacher", "tune_teacher"}

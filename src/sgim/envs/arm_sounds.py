@@ -288,6 +288,32 @@ class ArmSounds(Environment):
             return np.vstack([self.play("blue", p_blue), self.play("green", sound("green"), avoid=[p_blue])])
         raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(_SPACES)}")
 
+    def demonstrate_procedure(self, space: str, rng: np.random.Generator):
+        """blue_sound at w: (blue at p, hand at p), p the board place of w; green_sound likewise; tune:
+        (blue_sound, green_sound).  Returns the procedure and the scripted actions realising it."""
+        from ..procedures import Procedure
+
+        if space in ("blue_sound", "green_sound"):
+            actions = self.demonstrate(space, rng)
+            p = self.arm.hand(self.arm.joints(actions[0, 3:]))
+            return Procedure((space.split("_")[0], "hand"), (p, p.copy())), actions
+        if space == "tune":
+            actions = self.demonstrate("tune", rng)
+            notes = [self.sound_at(obj, self.arm.hand(self.arm.joints(actions[2 * j, 3:])))
+                     for j, obj in enumerate(OBJECTS)]
+            return Procedure(("blue_sound", "green_sound"), tuple(notes)), actions
+        return super().demonstrate_procedure(space, rng)
+
+    def default_teachers(self) -> dict[str, dict]:
+        """Action teachers for hand and objects, procedure teachers for the sounds and the tune (cost 5,
+        200 demonstrations per space)."""
+        return {
+            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
+            "object_teacher": {"spaces": list(OBJECTS), "kind": "action", "demos": 200, "cost": 5.0},
+            "sound_teacher": {"spaces": ["blue_sound", "green_sound"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "tune_teacher": {"spaces": ["tune"], "kind": "procedure", "demos": 200, "cost": 5.0},
+        }
+
     # ---------------------------------------------------------------- internals
     def _primitive(self, a: np.ndarray, trace: dict) -> None:
         q_end = self.arm.joints(a[3:])
