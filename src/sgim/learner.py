@@ -122,7 +122,8 @@ class Learner:
         recorded it.  Procedures are not re-resolved here: a re-resolved procedure's outcome is a
         guess, a recorded one is known."""
         space = self.env.outcome_spaces[task]
-        return [self.resolver.best_action(task, u, self.max_primitives) for u in space.normalise(np.atleast_2d(goals))]
+        return [self.resolver.best_action(task, u, self.max_primitives, credit=True)
+                for u in space.normalise(np.atleast_2d(goals))]
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""

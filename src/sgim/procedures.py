@@ -86,14 +86,14 @@ class Resolver:
         self.k = int(k)
         self.gamma = float(gamma)
 
-    def best_action(self, space: str, goal_u: np.ndarray, budget: int) -> Means | None:
-        """The least-cost known compound action; ``procedure`` names the procedure that produced it when
-        that procedure decomposes ``space`` into other spaces."""
+    def best_action(self, space: str, goal_u: np.ndarray, budget: int, credit: bool = False) -> Means | None:
+        """The least-cost known compound action.  With ``credit``, ``procedure`` names the procedure that
+        produced it when that procedure decomposes ``space`` into other spaces."""
         ids, costs, _ = self.memory.best_means(space, goal_u, self.k, self.gamma, budget)
         if ids[0] < 0:
             return None
         i = int(ids[0])
-        procedure = self.memory.procedure(i)
+        procedure = self.memory.procedure(i) if credit else None
         if procedure is not None and space in procedure.spaces:
             procedure = None
         return Means(self.memory.compound(i), float(costs[0]), procedure)
@@ -112,7 +112,8 @@ class Resolver:
         if budget < 2:
             return action
         found = self.best_procedure(space, goal_u)
-        if found is not None:
+        # a procedure of L subgoals costs at least d * gamma^L: skip resolving one that cannot win
+        if found is not None and (action is None or length_cost(found[1], len(found[0]), self.gamma) < action.cost):
             procedure, d = found
             actions = self.execute(procedure, budget)
             if actions is not None:

@@ -145,9 +145,8 @@ class Memory:
         Returns ``(episode ids, costs, distances)``, each of length m; id -1 when
         the space has no data (or no episode short enough).
         """
-        goals_u = np.atleast_2d(goals_u)
-        m = len(goals_u)
         d, ids = self.index[space].query(goals_u, k)
+        m = len(d)
         if d.shape[1] == 0:
             return np.full(m, -1), np.full(m, np.inf), np.full(m, np.inf)
         n = self.n_primitives[ids]

@@ -52,7 +52,10 @@ class NNIndex:
         ``x`` is (dim,) or (m, dim); returns ``(distances, ids)`` of shape
         (m, k') (m = 1 for a single query).
         """
-        x = np.atleast_2d(np.asarray(x, dtype=float))
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            d, i = self._query_one(x, k)
+            return d[None, :], i[None, :]
         k = min(int(k), self.n)
         if k <= 0:
             return np.empty((len(x), 0)), np.empty((len(x), 0), dtype=np.int64)
@@ -70,10 +73,22 @@ class NNIndex:
             parts_i.append(np.broadcast_to(np.arange(self.n_tree, self.n), d.shape))
         d = np.concatenate(parts_d, axis=1)
         i = np.concatenate(parts_i, axis=1)
-        if d.shape[1] > k:
-            order = np.argsort(d, axis=1, kind="stable")[:, :k]
-        else:
-            order = np.argsort(d, axis=1, kind="stable")
+        order = np.argsort(d, axis=1, kind="stable")[:, :k]
         d = np.take_along_axis(d, order, axis=1)
         i = np.take_along_axis(i, order, axis=1)
         return d, self.ids[i]
+
+    def _query_one(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """One query point: the same answer as :meth:`query`, with less overhead (the per-episode path)."""
+        k = min(int(k), self.n)
+        if k <= 0:
+            return np.empty(0), np.empty(0, dtype=np.int64)
+        diff = self.points[self.n_tree: self.n] - x
+        d = np.sqrt(np.einsum("bj,bj->b", diff, diff))
+        i = np.arange(self.n_tree, self.n)
+        if self.tree is not None:
+            dt, it = self.tree.query(x, k=min(k, self.n_tree))
+            d = np.concatenate([np.atleast_1d(dt), d])
+            i = np.concatenate([np.atleast_1d(it), i])
+        order = np.argsort(d, kind="stable")[:k]
+        return d[order], self.ids[i[order]]
