@@ -2,7 +2,8 @@
 
 For each environment (default: all), ``sgim.evaluation.test_goals.generate``
 with n = 100 goals per space and seed 2024, written to
-``src/sgim/data/test_goals/<env>.npz``.  Rerunning it gives identical files.
+``src/sgim/data/test_goals/<env>.npz``.  Rerunning it gives the same goals (to floating-point
+rounding, 1e-15, when the kinematics code changes).
 """
 
 import sys

@@ -122,8 +122,7 @@ class Learner:
         recorded it.  Procedures are not re-resolved here: a re-resolved procedure's outcome is a
         guess, a recorded one is known."""
         space = self.env.outcome_spaces[task]
-        return [self.resolver.best_action(task, u, self.max_primitives, credit=True)
-                for u in space.normalise(np.atleast_2d(goals))]
+        return self.resolver.best_actions(task, space.normalise(np.atleast_2d(goals)), self.max_primitives)
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""

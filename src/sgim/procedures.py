@@ -98,6 +98,20 @@ class Resolver:
             procedure = None
         return Means(self.memory.compound(i), float(costs[0]), procedure)
 
+    def best_actions(self, space: str, goals_u: np.ndarray, budget: int) -> list[Means | None]:
+        """:meth:`best_action` with credit for many goals at once (one batched NN query: the test phase)."""
+        ids, costs, _ = self.memory.best_means(space, np.atleast_2d(goals_u), self.k, self.gamma, budget)
+        out: list[Means | None] = []
+        for i, c in zip(ids, costs):
+            if i < 0:
+                out.append(None)
+                continue
+            procedure = self.memory.procedure(int(i))
+            if procedure is not None and space in procedure.spaces:
+                procedure = None
+            out.append(Means(self.memory.compound(int(i)), float(c), procedure))
+        return out
+
     def best_procedure(self, space: str, goal_u: np.ndarray) -> tuple[Procedure, float] | None:
         """The known procedure whose outcome in ``space`` is nearest ``goal_u`` by cost d * gamma^n, and its d."""
         found = self.memory.best_procedure(space, goal_u, self.k, self.gamma)

@@ -120,7 +120,8 @@ class ArmPenJoysticks(Environment):
         self.pen = self.pen0.copy()
         self.knobs = self.bases.copy()
         self.stroke = np.full(4, np.nan)
-        self._rest = self._outcomes()
+        if not hasattr(self, "_rest"):
+            self._rest = self._outcomes()   # the world always starts the same
         return {}
 
     def execute(self, actions: np.ndarray, record: bool = False) -> Observation:

@@ -53,8 +53,11 @@ class PlanarArm:
 
     def hand(self, q: np.ndarray) -> np.ndarray:
         """Hand position(s) for joint angles q: (..., 2)."""
-        theta = np.cumsum(q, axis=-1)
-        return self.base + np.stack([np.cos(theta) @ self.lengths, np.sin(theta) @ self.lengths], axis=-1)
+        z = np.exp(1j * np.cumsum(q, axis=-1)) @ self.lengths        # sum_i l_i e^{i theta_i}
+        out = np.empty(z.shape + (2,))
+        out[..., 0] = z.real + self.base[0]
+        out[..., 1] = z.imag + self.base[1]
+        return out
 
     def joint_path(self, q_start: np.ndarray, q_via: np.ndarray, q_end: np.ndarray) -> np.ndarray:
         """Joint angles along a via-point primitive: (2 * steps + 1, J), starting at q_start."""
