@@ -1,13 +1,12 @@
 # sgim: the two commands of the README.
 #   make run   create .venv if missing, install sgim, run the demo experiment, print where its results are
 #   make test  same bootstrap with the test extras, run the whole test suite
-#   make bench-explauto  sgim side by side with explauto 1.4.0 on simple-arm (a few minutes; not part of test)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 DEMO := runs/demo-$(shell date +%Y%m%d-%H%M%S)
 
-.PHONY: run test bench-explauto clean
+.PHONY: run test clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +26,16 @@ run: $(VENV)/.installed
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
 
-bench-explauto: $(VENV)/.installed
-	$(BIN)/python benchmarks/vs_explauto.py
-
 clean:
 	rm -rf $(VENV) runs
+
+# Benchmarks (not part of make test): see benchmarks/*.py and benchmarks/results/
+.PHONY: bench-impb bench-sgimpb bench-setup2 bench-explauto
+bench-impb: $(VENV)/.installed
+	$(BIN)/python benchmarks/impb_setup1.py
+bench-sgimpb: $(VENV)/.installed
+	$(BIN)/python benchmarks/sgimpb_setup1.py
+bench-setup2: $(VENV)/.installed
+	$(BIN)/python benchmarks/setup2.py
+bench-explauto: $(VENV)/.installed
+	$(BIN)/python benchmarks/vs_explauto.py

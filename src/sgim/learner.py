@@ -2,7 +2,7 @@
 
     loop
       sigma, T, w_g <- select strategy, task and goal      (interest map R)
-      a             <- sigma.attempt(w_g)                   (compound action)
+      a             <- sigma.attempt(w_g)                   (compound action, maybe via a procedure)
       w             <- environment.execute(a)               (every outcome space)
       comp(w_g)     <- competence(d(w_g, w_T))
       D             <- D + episode                          (memory, NN inverse models)
@@ -24,6 +24,7 @@ from .competence import competence, normalised_distance
 from .envs.base import Environment
 from .interest import InterestMap
 from .memory import Memory
+from .procedures import Means, Resolver
 from .strategies import Strategy
 
 
@@ -44,7 +45,10 @@ class Learner:
         self.rng_select, self.rng_explore = np.random.default_rng(ss[0]), np.random.default_rng(ss[1])
         env.reset(seed=int(ss[2].generate_state(1)[0]))
         self.max_primitives = int(config["explore.max_primitives"])
-        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, list(self.strategies))
+        kinds = list(dict.fromkeys(s.kind for s in strategies))
+        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, kinds,
+                             procedure_length=int(config.get("procedure.length", 2)))
+        self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
         self.interest: InterestMap | None = None
@@ -59,11 +63,13 @@ class Learner:
                 self.interest.add_task(task, env.outcome_spaces[task].dim,
                                        [s.name for s in goal_strategies if s.applies_to(task)])
         self._goalless = [s for s in strategies if not s.needs_goal]
-        self._code = {name: i for i, name in enumerate(self.strategies)}
+        self._code = {s.name: kinds.index(s.kind) for s in strategies}
+        self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
         self._task_code = {name: i for i, name in enumerate(self.memory.names)}
         self.k = int(config["explore.neighbours"])
         self.gamma = float(config["competence.gamma"])
         self.scale = float(config["competence.scale"])
+        self.resolver = Resolver(self.memory, self.k, self.gamma)
         self.episode = 0
 
     # ------------------------------------------------------------------ the loop
@@ -80,7 +86,8 @@ class Learner:
         self.memory.add(attempt.actions, obs.outcomes, obs.changed, strategy=self._code[strategy.name],  # line 5
                         task=self._task_code.get(task, -1),
                         goal=None if goal is None else self.env.outcome_spaces[task].denormalise(goal),
-                        competence=comp)
+                        competence=comp, procedure=attempt.procedure,
+                        teacher=self._teacher_code.get(attempt.teacher, -1))
         if task is not None:
             self.interest.update(strategy.name, task, goal, comp)                # line 6
         self.episode += 1
@@ -106,8 +113,17 @@ class Learner:
         cost d * gamma^n among its k nearest outcomes.  Returns (episode ids, costs, distances)."""
         return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives)
 
+    def exploit_means(self, task: str, goals: np.ndarray) -> list[Means | None]:
+        """Test phase: for each raw goal of ``task``, the known means of least cost d * gamma^n, without
+        noise; None when nothing is known.
+
+        Every executed procedure left its compound action and outcomes in memory, so the best known
+        procedure *as executed* is one of the candidates; a means is credited to the procedure that
+        recorded it.  Procedures are not re-resolved here: a re-resolved procedure's outcome is a
+        guess, a recorded one is known."""
+        space = self.env.outcome_spaces[task]
+        return self.resolver.best_actions(task, space.normalise(np.atleast_2d(goals)), self.max_primitives)
+
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""
-        space = self.env.outcome_spaces[task]
-        ids, _, _ = self.best_actions(task, space.normalise(np.atleast_2d(goals)))
-        return [self.memory.compound(int(i)) if i >= 0 else None for i in ids]
+        return [None if m is None else m.actions for m in self.exploit_means(task, goals)]

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from .arm_pen_joysticks import ArmPenJoysticks
+from .arm_sounds import ArmSounds
 from .base import Environment, Observation
+from .mobile_push import MobilePush
 from .simple_arm import SimpleArm
 
 ENVIRONMENTS: dict[str, type[Environment]] = {
     ArmPenJoysticks.name: ArmPenJoysticks,
+    ArmSounds.name: ArmSounds,
+    MobilePush.name: MobilePush,
     SimpleArm.name: SimpleArm,
 }
 
