@@ -92,14 +92,24 @@ def test_one_primitive_draws_only_from_the_pen(env):
     np.testing.assert_allclose(obs.outcomes["drawing"], np.r_[env.pen0, b], atol=1e-9)
 
 
-def test_stroke_ends_where_the_pen_leaves_the_paper(env):
+def test_a_move_off_the_paper_is_no_stroke(env):
     env.reset()
     obs = env.execute(_to(env, env.pen0, [0.0, -0.5])[None])
-    x0, y0, x1, y1 = env.paper
-    last = obs.outcomes["drawing"][2:]
-    to_edge = min(last[0] - x0, x1 - last[0], last[1] - y0, y1 - last[1])
-    assert 0 <= to_edge < 0.05            # the last sample on the paper, by its edge
-    assert np.allclose(obs.outcomes["pen"], [0.0, -0.5])
+    assert np.allclose(obs.outcomes["pen"], [0.0, -0.5]) and not obs.changed["drawing"]
+    # drawn a to b, then the pen carried off the paper: the drawing stays (a, b)
+    a, b = np.array([-0.2, 0.45]), np.array([0.2, 0.65])
+    env.reset()
+    obs = env.execute(np.array([_to(env, env.pen0, a), _to(env, [0.9, 0.0], b), _to(env, [0.0, -0.6], [0.5, -0.5])]))
+    np.testing.assert_allclose(obs.outcomes["drawing"], np.r_[a, b], atol=1e-9)
+
+
+def test_drawing_composes_from_any_pen_moves(env):
+    """The stroke is (where the pen lay, where it was released), whatever path the hand took: so two pen
+    subgoals reached one after the other make the drawing between them (drawing <- (pen, pen))."""
+    a, b = np.array([0.25, 0.4]), np.array([-0.25, 0.7])
+    env.reset()
+    obs = env.execute(np.array([_to(env, env.pen0, a), _to(env, [-0.9, -0.3], b)]))   # via far off the paper
+    np.testing.assert_allclose(obs.outcomes["drawing"], np.r_[a, b], atol=1e-9)
 
 
 def test_joystick_tilt_is_clipped_to_its_range(env):

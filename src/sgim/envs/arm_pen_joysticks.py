@@ -32,8 +32,9 @@ Outcome spaces (at the end of the episode)
     ============ === ==============================================================
     hand          2  hand position, in [-1, 1]^2
     pen           2  pen position, in [-1, 1]^2
-    drawing       4  first and last point of the last stroke: a stroke is a maximal
-                     run of the held pen's path on the paper; NaN when none was drawn
+    drawing       4  first and last point of the last stroke: a stroke is a pen move
+                     (grab to release, one primitive) that starts and ends on the paper;
+                     NaN when none was drawn
     joystick1     2  knob tilt (knob - base) / joystick_range, in [-1, 1]^2
     joystick2     2  idem for joystick 2
     character     2  (joystick1 tilt x, joystick2 tilt y): joystick 1 drives the
@@ -225,16 +226,13 @@ class ArmPenJoysticks(Environment):
             trace["held"].append((held, path))
 
     def _draw(self, path: np.ndarray, trace: dict) -> None:
+        """A pen move from a point of the paper to a point of the paper is a stroke: (where it lay, where it is released)."""
         x0, y0, x1, y1 = self.paper
-        on = (path[:, 0] >= x0) & (path[:, 0] <= x1) & (path[:, 1] >= y0) & (path[:, 1] <= y1)
-        if not on.any():
-            return
-        end = int(np.flatnonzero(on)[-1])
-        off = np.flatnonzero(~on[:end])
-        begin = int(off[-1]) + 1 if off.size else 0
-        self.stroke = np.concatenate([path[begin], path[end]])
-        if trace:
-            trace["strokes"].append(path[begin:end + 1])
+        ends = path[[0, -1]]
+        if np.all((ends[:, 0] >= x0) & (ends[:, 0] <= x1) & (ends[:, 1] >= y0) & (ends[:, 1] <= y1)):
+            self.stroke = ends.reshape(-1).copy()
+            if trace:
+                trace["strokes"].append(path)
 
     def _outcomes(self) -> dict[str, np.ndarray]:
         tilt = (self.knobs - self.bases) / self.joystick_range
