@@ -26,7 +26,7 @@ def small_run(tmp_path_factory):
 def test_run_writes_the_folder(small_run):
     out, r = small_run
     assert {p.name for p in out.iterdir()} >= {"config.toml", "episodes.parquet", "metrics.parquet",
-                                               "summary.json", "learning_curves.png"}
+                                               "summary.json", "learning_curves.png", "checkpoints"}
     assert "results:" in r.stdout
     episodes = pq.read_table(out / "episodes.parquet")
     assert episodes.column_names == ["episode", "strategy", "teacher", "task", "goal", "reached", "n_primitives",
@@ -36,7 +36,7 @@ def test_run_writes_the_folder(small_run):
     assert row["teacher"] is None and row["strategy"] == "action_exploration"
     assert len(row["goal"]) == len(row["reached"]) == {"drawing": 4}.get(row["task"], 2)
     metrics = pq.read_table(out / "metrics.parquet")
-    assert metrics.column_names == ["episode", "space", "error", "error_std", "error_raw"]
+    assert metrics.column_names == ["episode", "space", "error", "error_std", "error_raw", "n_primitives"]
     assert sorted(set(metrics.column("episode").to_pylist())) == [0, 50, 100, 120]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 120 and summary["algorithm"] == "sagg-riac" and summary["episodes_per_s"] > 0

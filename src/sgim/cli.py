@@ -28,18 +28,21 @@ def run(
     algo: str = typer.Option(..., help="algorithm name (see `sgim algos`)"),
     episodes: int = typer.Option(25000, help="number of learning episodes"),
     seed: int = typer.Option(0, help="the run's seed: every random draw flows from it"),
-    out: Path = typer.Option(..., help="run folder to create (must not exist or be empty)"),
+    out: Path = typer.Option(..., help="run folder to create (must not exist or be empty, unless --resume)"),
     eval_every: int = typer.Option(1000, help="evaluate on the test goals every N episodes (and at 0 and the end)"),
+    checkpoint_every: int = typer.Option(1000, help="save the whole state every N episodes (and at the end)"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run folder --out from its last good checkpoint"),
     set_: List[str] = typer.Option([], "--set", help="override a parameter: key=value (see `sgim params`)"),
     quiet: bool = typer.Option(False, help="no progress bar"),
 ) -> None:
-    """Run one experiment and write its folder (config, episodes, metrics, summary, plot)."""
+    """Run one experiment and write its folder (config, checkpoints, episodes, metrics, summary, plot)."""
     from .envs import UnknownNameError
+    from .experiments.checkpoint import CheckpointError
     from .experiments.run import RunFolderError, run_experiment, validate
 
     try:
         overrides = parse_overrides(set_)
-        validate(env, algo, episodes, seed, eval_every)
+        validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     except (ConfigError, UnknownNameError) as e:
         die(str(e))
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
@@ -57,10 +60,16 @@ def run(
 
         try:
             result = run_experiment(env, algo, episodes, out, seed=seed, eval_every=eval_every,
-                                    overrides=overrides, progress=progress)
-        except (ConfigError, UnknownNameError, RunFolderError, FileNotFoundError) as e:
+                                    overrides=overrides, progress=progress, checkpoint_every=checkpoint_every,
+                                    resume=resume, notify=lambda m: typer.echo(f"warning: {m}", err=True))
+        except (ConfigError, UnknownNameError, RunFolderError, CheckpointError, FileNotFoundError) as e:
             die(str(e))
     s = result.summary
+    if result.status == "already finished":
+        typer.echo(f"{result.out} is already finished ({s['episodes']} episodes); nothing to do")
+        return
+    if result.resumed_from is not None:
+        typer.echo(f"resumed from the checkpoint of episode {result.resumed_from}")
     typer.echo(f"{algo} on {env}, seed {seed}: {episodes} episodes in {s['wall_time_s']:.1f} s "
                f"({s['episodes_per_s']} episodes/s in training)")
     typer.echo("final test error: " + ", ".join(f"{k} {v:.3f}" for k, v in s["final_error"].items()))

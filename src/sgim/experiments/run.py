@@ -1,18 +1,29 @@
 """A run: environment + algorithm + parameters + seed, written to a folder.
 
-    OUT/config.toml          the fully resolved configuration (rerun with `sgim run --config`)
+    OUT/config.toml          the fully resolved configuration: [run], [overrides] (what was --set), [parameters]
+    OUT/checkpoints/         ckpt-<episode>.npz: the whole state every checkpoint_every episodes and at the
+                             end, the last two kept (see :mod:`sgim.experiments.checkpoint`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
                              reached (outcome in the goal's space, null if none), n_primitives, competence
-    OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std, error_raw
-    OUT/summary.json         env, algorithm, seed, episodes, timings, final errors
+    OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std, error_raw,
+                             n_primitives (mean length of the compound actions used on the test goals)
+    OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test_sequence_length;
+                             written last: its presence marks a finished run
     OUT/learning_curves.png  test error per space against episodes
 
-An existing non-empty OUT is never overwritten.  Every file is written atomically.
+An existing non-empty OUT is never overwritten.  With ``resume=True`` a run
+folder continues from its newest good checkpoint (a corrupted one is reported
+and the previous one used), a finished one is left as it is, and an absent
+or empty OUT starts a new run.  A resumed run writes exactly the files of
+the same run uninterrupted (summary.json apart from its timings).  Every file
+is written atomically.
 """
 
 from __future__ import annotations
 
+import sys
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -26,34 +37,41 @@ from ..config import ConfigError, to_toml
 from ..envs import env_class
 from ..evaluation import evaluate, load
 from ..learner import Learner
+from .checkpoint import CheckpointError, Checkpoints
 from .files import atomic_path, write_json, write_text
+
+TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
+"""The summary.json keys that differ between a run and the same run resumed."""
 
 
 class RunFolderError(ValueError):
-    """The output folder cannot be used (it exists and is not empty)."""
+    """The output folder cannot be used (it exists and is not empty, or belongs to another run)."""
 
 
 @dataclass
 class RunResult:
+    """A run folder's results; ``status`` is "finished", "resumed" or "already finished"."""
+
     out: Path
     summary: dict
     metrics: pa.Table
+    status: str = "finished"
+    resumed_from: int | None = None
 
 
 def check_out(out: Path) -> None:
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunFolderError(f"output folder {out} exists and is not empty; choose another --out (nothing was overwritten)")
+        raise RunFolderError(f"output folder {out} exists and is not empty; choose another --out or --resume it "
+                             "(nothing was overwritten)")
 
 
-def validate(env: str, algo: str, episodes: int, seed: int, eval_every: int) -> None:
+def validate(env: str, algo: str, episodes: int, seed: int, eval_every: int, checkpoint_every: int = 1) -> None:
     env_class(env)
     algorithm(algo)
-    if int(episodes) < 1:
-        raise ConfigError(f"episodes must be >= 1, got {episodes}")
-    if int(eval_every) < 1:
-        raise ConfigError(f"eval_every must be >= 1, got {eval_every}")
-    if int(seed) < 0:
-        raise ConfigError(f"seed must be >= 0, got {seed}")
+    for name, value, low in (("episodes", episodes, 1), ("eval_every", eval_every, 1), ("seed", seed, 0),
+                             ("checkpoint_every", checkpoint_every, 1)):
+        if int(value) < low:
+            raise ConfigError(f"{name} must be >= {low}, got {value}")
 
 
 def eval_points(episodes: int, every: int) -> list[int]:
@@ -64,59 +82,152 @@ def eval_points(episodes: int, every: int) -> list[int]:
     return pts
 
 
+def is_finished(out: Path) -> bool:
+    return (Path(out) / "summary.json").is_file()
+
+
+def _stderr(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def check_same_run(out: Path, run_table: dict, config: dict) -> None:
+    """Raise RunFolderError when the run folder ``out`` was made with another env, algorithm, seed,
+    episodes, eval_every or parameters than asked (its config.toml is the reference)."""
+    try:
+        saved = tomllib.loads((out / "config.toml").read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise RunFolderError(f"{out}/config.toml is unreadable ({e}); nothing was changed") from None
+    old_run, old_params = saved.get("run", {}), saved.get("parameters", {})
+    for key, value in run_table.items():
+        if key != "checkpoint_every" and old_run.get(key) != value:
+            raise RunFolderError(f"run folder {out} was made with {key} = {old_run.get(key)!r}, not {value!r}; "
+                                 "give the same options to resume it (nothing was changed)")
+    for key in dict.fromkeys([*old_params, *config]):
+        if old_params.get(key) != config.get(key):
+            raise RunFolderError(f"run folder {out} was made with {key} = {old_params.get(key)!r}, not "
+                                 f"{config.get(key)!r}; give the same options to resume it (nothing was changed)")
+
+
+def clean_temporaries(out: Path) -> None:
+    """Remove the half-written temporary files a killed run left (``.NAME.*.tmp``, see files.atomic_path)."""
+    for folder in (out, out / "checkpoints"):
+        if folder.is_dir():
+            for p in folder.glob(".*.tmp"):
+                p.unlink(missing_ok=True)
+
+
+def read_result(out: Path, status: str = "already finished") -> RunResult:
+    import json
+
+    return RunResult(out, json.loads((out / "summary.json").read_text()), pq.read_table(out / "metrics.parquet"),
+                     status)
+
+
 def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: int = 0, eval_every: int = 1000,
-                   overrides: dict | None = None, progress: Callable[[int, int], None] | None = None) -> RunResult:
-    """Run ``algo`` on ``env`` for ``episodes`` episodes and write the run folder ``out``."""
-    validate(env, algo, episodes, seed, eval_every)
+                   overrides: dict | None = None, progress: Callable[[int, int], None] | None = None,
+                   checkpoint_every: int = 1000, resume: bool = False,
+                   notify: Callable[[str], None] | None = None) -> RunResult:
+    """Run ``algo`` on ``env`` for ``episodes`` episodes and write the run folder ``out``.
+
+    ``progress(done, total)`` is called after each episode; ``notify(message)``
+    reports a skipped corrupted checkpoint (default: a line on stderr)."""
+    validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     out = Path(out)
-    check_out(out)
+    notify = notify or _stderr
     config = resolve_config(env, algo, overrides)
-    env_obj = make_env_from(env, config)
-    learner = Learner(env_obj, algorithm(algo).strategies(config), config, seed)
+    run_table = {"env": env, "algorithm": algo, "seed": int(seed), "episodes": int(episodes),
+                 "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
+    checkpoints = Checkpoints(out / "checkpoints")
+    start = None
+    if resume and (out / "config.toml").is_file():
+        check_same_run(out, run_table, config)
+        if is_finished(out):
+            return read_result(out)
+        clean_temporaries(out)
+        start = checkpoints.latest(notify)
+        if start is None and checkpoints.files():
+            notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
+    else:
+        check_out(out)
+
+    if start is not None:
+        root, _, _ = start
+        learner, eval_env, state = root["learner"], root["eval_env"], root["run"]
+        if not isinstance(learner, Learner) or not 0 < learner.episode <= episodes:
+            raise CheckpointError(f"{start[2]} does not hold a learner of this run")
+    else:
+        learner = Learner(make_env_from(env, config), algorithm(algo).strategies(config), config, seed)
+        eval_env = make_env_from(env, config)
+        state = {"rows": [], "next_eval": 0, "timings": {"wall": 0.0, "eval": 0.0, "checkpoint": 0.0}}
+        out.mkdir(parents=True, exist_ok=True)
+        given = {k: config[k] for k in (overrides or {})}
+        write_text(out / "config.toml", to_toml({"run": run_table, "overrides": given, "parameters": config}))
+    resumed_from = learner.episode if start is not None else None
+
     goals = load(env)
-    eval_env = make_env_from(env, config)
-    out.mkdir(parents=True, exist_ok=True)
-    run_table = {"env": env, "algorithm": algo, "seed": int(seed), "episodes": int(episodes), "eval_every": int(eval_every)}
-    write_text(out / "config.toml", to_toml({"run": run_table, "parameters": config}))
-
-    rows: list[tuple[int, str, float, float, float]] = []
-    t_eval = 0.0
+    points = eval_points(episodes, eval_every)
+    timings = state["timings"]
+    meta = {"env": env, "algorithm": algo, "seed": int(seed)}
     t0 = time.perf_counter()
-    for target in eval_points(episodes, eval_every):
-        while learner.episode < target:
-            learner.step()
-            if progress is not None:
-                progress(learner.episode, episodes)
-        te = time.perf_counter()
-        for space, s in evaluate(learner, goals, eval_env).items():
-            rows.append((learner.episode, space, s.error, s.error_std, s.error_raw))
-        t_eval += time.perf_counter() - te
-    wall = time.perf_counter() - t0
+    wall0 = timings["wall"]
+    while True:
+        if state["next_eval"] < len(points) and learner.episode == points[state["next_eval"]]:
+            te = time.perf_counter()
+            for space, s in evaluate(learner, goals, eval_env).items():
+                state["rows"].append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives])
+            state["next_eval"] += 1
+            timings["eval"] += time.perf_counter() - te
+        done = learner.episode == episodes
+        if learner.episode != resumed_from and (done or (learner.episode > 0 and learner.episode % checkpoint_every == 0)):
+            tc = time.perf_counter()
+            timings["wall"] = wall0 + (tc - t0)
+            checkpoints.write(learner.episode, {"learner": learner, "eval_env": eval_env, "run": state}, meta)
+            timings["checkpoint"] += time.perf_counter() - tc
+        if done:
+            break
+        learner.step()
+        if progress is not None:
+            progress(learner.episode, episodes)
+    timings["wall"] = wall0 + (time.perf_counter() - t0)
+    result = _write_results(out, learner, state, run_table)
+    result.status = "resumed" if resumed_from is not None else "finished"
+    result.resumed_from = resumed_from
+    return result
 
+
+def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) -> RunResult:
+    """episodes.parquet, metrics.parquet, learning_curves.png, then summary.json (the end marker)."""
+    rows = state["rows"]
     metrics = pa.table({
         "episode": pa.array([r[0] for r in rows], pa.int64()),
         "space": pa.array([r[1] for r in rows], pa.string()),
         "error": pa.array([r[2] for r in rows], pa.float64()),
         "error_std": pa.array([r[3] for r in rows], pa.float64()),
         "error_raw": pa.array([r[4] for r in rows], pa.float64()),
+        "n_primitives": pa.array([r[5] for r in rows], pa.float64()),
     })
     write_parquet(out / "episodes.parquet", episodes_table(learner))
     write_parquet(out / "metrics.parquet", metrics)
+    episodes = run_table["episodes"]
     last = [r for r in rows if r[0] == episodes]
-    train = wall - t_eval
+    t = state["timings"]
+    train = t["wall"] - t["eval"] - t["checkpoint"]
     summary = {
-        **run_table,
-        "wall_time_s": round(wall, 3),
+        **{k: v for k, v in run_table.items() if k != "checkpoint_every"},
+        "wall_time_s": round(t["wall"], 3),
         "train_time_s": round(train, 3),
-        "eval_time_s": round(t_eval, 3),
+        "eval_time_s": round(t["eval"], 3),
+        "checkpoint_time_s": round(t["checkpoint"], 3),
         "episodes_per_s": round(episodes / train, 1) if train > 0 else None,
         "final_error": {r[1]: r[2] for r in last},
         "final_error_raw": {r[1]: r[4] for r in last},
+        "test_sequence_length": {r[1]: r[5] for r in last},
     }
-    write_json(out / "summary.json", summary)
     from ..report.plots import learning_curves
 
+    algo, env, seed = run_table["algorithm"], run_table["env"], run_table["seed"]
     learning_curves(metrics, out / "learning_curves.png", title=f"{algo} on {env}, seed {seed}")
+    write_json(out / "summary.json", summary)
     return RunResult(out, summary, metrics)
 
 

@@ -17,6 +17,8 @@ from scipy.spatial import cKDTree
 class NNIndex:
     """Exact k-nearest-neighbour index of points in R^dim, each with an integer id."""
 
+    _checkpoint_transient = ("tree",)   # a checkpoint drops the cKDTree; _checkpoint_restore rebuilds it
+
     def __init__(self, dim: int, capacity: int = 1024, min_buffer: int = 256) -> None:
         self.dim = int(dim)
         self.points = np.empty((max(1, capacity), self.dim))
@@ -36,8 +38,15 @@ class NNIndex:
         self.ids[self.n] = id_
         self.n += 1
         if self.n - self.n_tree > max(self.min_buffer, 2.0 * np.sqrt(self.n)):
-            self.tree = cKDTree(self.points[: self.n], balanced_tree=False, compact_nodes=False)
             self.n_tree = self.n
+            self._build_tree()
+
+    def _build_tree(self) -> None:
+        self.tree = cKDTree(self.points[: self.n_tree], balanced_tree=False, compact_nodes=False) if self.n_tree else None
+
+    def _checkpoint_restore(self) -> None:
+        """After a checkpoint is loaded: the same tree over the same first ``n_tree`` points."""
+        self._build_tree()
 
     def _grow(self, capacity: int) -> None:
         points = np.empty((capacity, self.dim))

@@ -1,0 +1,575 @@
+"""Checkpoints: the whole state of a run in one ``.npz`` file, restored without executing code.
+
+One generic structural serializer walks the object graph, so a new attribute
+of the learner (or of anything it holds) is saved and restored with no new
+code.  It handles ``None``, bools, ints, floats (NaN and infinities too),
+strings, bytes, paths, numpy scalars and dtypes, lists, tuples, dicts (any
+hashable keys, insertion order kept), sets, numpy arrays, numpy Generators,
+BitGenerators and SeedSequences, enums, and instances of classes defined in
+the ``sgim`` package (their ``__dict__`` and ``__slots__``).  An object
+reachable twice (``learner.interest.rng is learner.rng_select``, regions in
+both a tree and a list of leaves) is restored as one object.
+
+Loading never unpickles and never calls an arbitrary callable: classes are
+looked up by qualified name among classes *defined in sgim modules* (a
+whitelist by construction), created with ``cls.__new__(cls)`` and filled with
+``object.__setattr__``; bit generators come from a fixed list of numpy's.
+
+Hooks, for what is not structural:
+
+* a class may name attributes to skip, ``_checkpoint_transient = ("tree",)``,
+  and rebuild them in ``_checkpoint_restore(self)``, called once the whole
+  graph is restored (children before parents); e.g. ``NNIndex`` drops its
+  ``cKDTree`` and rebuilds it over the same points;
+* :data:`HOOKS` replaces a whole object by a small state: an environment is
+  saved as its registry name, ``parameters()`` and ``get_state()``, and
+  rebuilt with ``env_class(name)(**parameters)`` then ``set_state``.
+
+File format (:data:`VERSION` 1): an ordinary ``.npz`` (read with
+``allow_pickle=False``) whose members are
+
+    __manifest__   JSON bytes: format, version, sha256, meta (episode, ...)
+    __tree__       JSON bytes: the object graph (node kinds below)
+    __pool__/<i>   every small array (<= POOL_MAX elements) of one dtype, concatenated
+    <path>         every larger array, named by its path in the graph, e.g. learner/memory/actions
+
+``sha256`` covers the tree and every array member (name, dtype, shape,
+bytes).  A truncated or altered file fails with :class:`CorruptCheckpointError`;
+another format version with :class:`CheckpointVersionError`.
+
+Tree nodes: JSON scalars are themselves (a non-finite float is
+``{"$float": "nan"}``); a JSON list is a list; every other node is an object
+with one ``$kind`` key: ``$tuple $set $frozenset $dict $items $np $dtype
+$bytes $path $array $pool $rng $bitgen $seedseq $enum $class $func $obj $hook
+$ref``.  Identity-bearing nodes (containers, objects, arrays, generators,
+hooks) are numbered in depth-first pre-order, identically when saving and
+loading, and ``{"$ref": n}`` points back at node n.  Arrays that are views of
+one another are stored as independent copies.
+"""
+
+from __future__ import annotations
+
+import base64
+import enum
+import hashlib
+import importlib
+import importlib.util
+import io
+import json
+import math
+import re
+import sys
+import types
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path, PurePath
+from typing import Any, Callable
+
+import numpy as np
+
+from .files import atomic_path
+
+FORMAT = "sgim-checkpoint"
+VERSION = 1
+POOL_MAX = 256
+_BITGENS = {c.__name__: c for c in (np.random.PCG64, np.random.PCG64DXSM, np.random.MT19937,
+                                    np.random.Philox, np.random.SFC64)}
+_RESERVED = object()
+
+
+class CheckpointError(ValueError):
+    """A state that cannot be checkpointed, or a checkpoint that cannot be restored."""
+
+
+class CorruptCheckpointError(CheckpointError):
+    """A checkpoint file that is truncated, unreadable or fails its checksum."""
+
+
+class CheckpointVersionError(CheckpointError):
+    """A checkpoint written in another format version: refused, never silently restarted."""
+
+
+@dataclass(frozen=True)
+class Hook:
+    """Save an instance of ``kind`` as ``save(obj)`` (structural) and rebuild it with ``load(state)``."""
+
+    name: str
+    kind: type
+    save: Callable[[Any], Any]
+    load: Callable[[Any], Any]
+
+
+def _env_save(env) -> dict:
+    return {"name": env.name, "parameters": env.parameters(), "state": env.get_state()}
+
+
+def _env_load(state: dict):
+    from ..envs import env_class
+
+    try:
+        env = env_class(state["name"])(**state["parameters"])
+    except (ValueError, TypeError) as e:
+        raise CheckpointError(f"cannot rebuild environment {state.get('name')!r}: {e}") from None
+    env.set_state(state["state"])
+    return env
+
+
+def _hooks() -> list[Hook]:
+    from ..envs.base import Environment
+
+    return [Hook("environment", Environment, _env_save, _env_load)]
+
+
+HOOKS: list[Hook] = []
+
+
+def _hook_for(x) -> Hook | None:
+    if not HOOKS:
+        HOOKS.extend(_hooks())
+    return next((h for h in HOOKS if isinstance(x, h.kind)), None)
+
+
+def _hook_named(name: str) -> Hook:
+    _hook_for(None)
+    for h in HOOKS:
+        if h.name == name:
+            return h
+    raise CheckpointError(f"unknown checkpoint hook {name!r}")
+
+
+# ------------------------------------------------------------------ names
+def _qualname(x) -> str:
+    return f"{x.__module__}:{x.__qualname__}"
+
+
+def _in_sgim(module: str) -> bool:
+    return module == "sgim" or module.startswith("sgim.")
+
+
+def _lookup(name: str, what: str):
+    """The class or function ``module:qualname`` defined in an sgim module, or CheckpointError."""
+    module, _, qual = str(name).partition(":")
+    parts = module.split(".") + qual.split(".")
+    if not _in_sgim(module) or not all(p.isidentifier() and not p.startswith("__") for p in parts):
+        raise CheckpointError(f"refusing to restore {what} {name!r}: only names defined in the sgim package are allowed")
+    if module not in sys.modules:
+        if importlib.util.find_spec(module) is None:
+            raise CheckpointError(f"cannot restore {what} {name!r}: no module {module}")
+        importlib.import_module(module)
+    obj: Any = sys.modules[module]
+    for p in qual.split("."):
+        obj = vars(obj).get(p)
+        if obj is None:
+            raise CheckpointError(f"cannot restore {what} {name!r}: {module} has no {qual}")
+    ok = isinstance(obj, type) if what == "class" else isinstance(obj, types.FunctionType)
+    if not ok or obj.__module__ != module or obj.__qualname__ != qual:
+        raise CheckpointError(f"refusing to restore {what} {name!r}: not a {what} defined in {module}")
+    return obj
+
+
+def _slots(cls: type) -> list[str]:
+    names: list[str] = []
+    for c in cls.__mro__:
+        s = c.__dict__.get("__slots__", ())
+        for n in (s,) if isinstance(s, str) else s:
+            if n in ("__dict__", "__weakref__"):
+                continue
+            if n.startswith("__") and not n.endswith("__"):
+                n = f"_{c.__name__.lstrip('_')}{n}"
+            if n not in names:
+                names.append(n)
+    return names
+
+
+def _transient(cls: type) -> tuple[str, ...]:
+    return tuple(getattr(cls, "_checkpoint_transient", ()))
+
+
+def _float(x: float):
+    return x if math.isfinite(x) else {"$float": repr(x)}
+
+
+# ---------------------------------------------------------------- encoding
+class _Encoder:
+    def __init__(self) -> None:
+        self.memo: dict[int, int] = {}
+        self.keep: list[Any] = []          # keeps every numbered object alive so ids are never reused
+        self.arrays: dict[str, np.ndarray] = {}
+        self.pools: dict[str, list[np.ndarray]] = {}
+        self.pool_size: dict[str, int] = {}
+
+    def key(self, path: str) -> str:
+        key = re.sub(r"[^A-Za-z0-9_.\-/]", "_", path).strip("/") or "root"
+        k, i = key, 1
+        while k in self.arrays or k.startswith("__"):
+            k, i = f"{key}~{i}", i + 1
+        return k
+
+    def array(self, a: np.ndarray, path: str) -> dict:
+        if a.dtype.hasobject:
+            raise CheckpointError(f"cannot checkpoint {path}: an array of Python objects (would need pickle)")
+        node: dict = {}
+        fortran = a.ndim > 1 and a.flags.f_contiguous and not a.flags.c_contiguous
+        data = np.ascontiguousarray(a)
+        if a.size <= POOL_MAX and a.dtype.fields is None:
+            dt = a.dtype.str
+            if dt not in self.pools:
+                self.pools[dt], self.pool_size[dt] = [], 0
+            node["$pool"] = [list(self.pools).index(dt), self.pool_size[dt], list(a.shape)]
+            self.pools[dt].append(data.reshape(-1))
+            self.pool_size[dt] += a.size
+        else:
+            key = self.key(path)
+            self.arrays[key] = data
+            node["$array"] = key
+        if not a.flags.writeable:
+            node["ro"] = True
+        if fortran:
+            node["F"] = True
+        return node
+
+    def enc(self, x, path: str):
+        t = type(x)
+        if x is None or t is bool or t is int or t is str:
+            return x
+        if t is float:
+            return _float(x)
+        if isinstance(x, enum.Enum):
+            if not _in_sgim(t.__module__):
+                raise CheckpointError(f"cannot checkpoint {path}: enum {_qualname(t)} is not an sgim class")
+            return {"$enum": _qualname(t), "name": x.name}
+        if isinstance(x, np.generic):
+            if x.dtype.kind not in "biuf" or x.dtype.itemsize > 8:
+                raise CheckpointError(f"cannot checkpoint {path}: numpy scalar of dtype {x.dtype}")
+            v = x.item()
+            return {"$np": x.dtype.str, "v": _float(v) if isinstance(v, float) else v}
+        if t is bytes:
+            return {"$bytes": base64.b64encode(x).decode()}
+        if isinstance(x, PurePath):
+            return {"$path": str(x)}
+        if isinstance(x, np.dtype):
+            if x.hasobject:
+                raise CheckpointError(f"cannot checkpoint {path}: object dtype")
+            return {"$dtype": x.str if x.fields is None else x.descr}
+        if isinstance(x, type):
+            if not _in_sgim(x.__module__):
+                raise CheckpointError(f"cannot checkpoint {path}: class {_qualname(x)} is not an sgim class")
+            return {"$class": _qualname(x)}
+        if isinstance(x, types.FunctionType):
+            if not _in_sgim(x.__module__) or "<" in x.__qualname__:
+                raise CheckpointError(f"cannot checkpoint {path}: {x.__qualname__} is not a module-level sgim function "
+                                      "(a lambda or closure); give its class a hook")
+            return {"$func": _qualname(x)}
+        k = id(x)
+        if k in self.memo:
+            return {"$ref": self.memo[k]}
+        self.memo[k] = len(self.keep)
+        self.keep.append(x)
+        if t is np.ndarray:
+            return self.array(x, path)
+        if t is list:
+            return [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]
+        if t is tuple:
+            return {"$tuple": [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]}
+        if t is dict:
+            if all(type(key) is str for key in x):
+                return {"$dict": {key: self.enc(v, f"{path}/{key}") for key, v in x.items()}}
+            return {"$items": [[self.enc(key, f"{path}/{i}k"), self.enc(v, f"{path}/{i}")] for i, (key, v) in enumerate(x.items())]}
+        if t is set or t is frozenset:
+            items = [self.enc(v, f"{path}/{i}") for i, v in enumerate(_ordered(x))]
+            return {"$set" if t is set else "$frozenset": items}
+        if t is np.random.Generator:
+            return {"$rng": self.enc(x.bit_generator, f"{path}/bit_generator")}
+        if isinstance(x, np.random.BitGenerator):
+            name = t.__name__
+            if _BITGENS.get(name) is not t:
+                raise CheckpointError(f"cannot checkpoint {path}: bit generator {name}")
+            return {"$bitgen": name, "state": self.enc(x.state, f"{path}/state")}
+        if t is np.random.SeedSequence:
+            fields = {"entropy": x.entropy, "spawn_key": list(x.spawn_key), "pool_size": x.pool_size,
+                      "n_children_spawned": x.n_children_spawned}
+            return {"$seedseq": self.enc(fields, path)}
+        hook = _hook_for(x)
+        if hook is not None:
+            return {"$hook": hook.name, "state": self.enc(hook.save(x), f"{path}")}
+        if _in_sgim(t.__module__) and "<" not in t.__qualname__:
+            skip = _transient(t)
+            attrs = {}
+            for name in _slots(t):
+                if name not in skip and hasattr(x, name):
+                    attrs[name] = getattr(x, name)
+            attrs.update((n, v) for n, v in getattr(x, "__dict__", {}).items() if n not in skip)
+            return {"$obj": _qualname(t), "attrs": {n: self.enc(v, f"{path}/{n}") for n, v in attrs.items()}}
+        raise CheckpointError(f"cannot checkpoint {path}: a {t.__module__}.{t.__qualname__} is not structural "
+                              "(give it a hook in sgim.experiments.checkpoint or _checkpoint_transient)")
+
+    def members(self) -> dict[str, np.ndarray]:
+        out = {f"__pool__/{i}": np.concatenate(parts) for i, parts in enumerate(self.pools.values())}
+        out.update(self.arrays)
+        return out
+
+
+def _ordered(items) -> list:
+    try:
+        return sorted(items)
+    except TypeError:
+        return list(items)
+
+
+# ---------------------------------------------------------------- decoding
+class _Decoder:
+    def __init__(self, arrays) -> None:
+        self.arrays = arrays
+        self.objs: list[Any] = []
+        self.restore: list[Any] = []
+        self.pools: dict[int, np.ndarray] = {}
+
+    def new(self, value=_RESERVED) -> int:
+        self.objs.append(value)
+        return len(self.objs) - 1
+
+    def member(self, key: str) -> np.ndarray:
+        try:
+            return self.arrays[key]
+        except KeyError:
+            raise CorruptCheckpointError(f"missing array {key!r}") from None
+
+    def array(self, node: dict) -> np.ndarray:
+        if "$pool" in node:
+            i, offset, shape = node["$pool"]
+            if i not in self.pools:
+                self.pools[i] = self.member(f"__pool__/{i}")
+            size = int(np.prod(shape, dtype=np.int64))
+            a = self.pools[i][offset: offset + size].reshape(shape).copy()
+        else:
+            a = self.member(node["$array"])
+        if node.get("F"):
+            a = np.asfortranarray(a)
+        if node.get("ro"):
+            a.flags.writeable = False
+        return a
+
+    def dec(self, node):
+        if node is None or isinstance(node, (bool, int, str, float)):
+            return node
+        if isinstance(node, list):
+            out: list = []
+            self.new(out)
+            out.extend(self.dec(v) for v in node)
+            return out
+        if not isinstance(node, dict) or len([k for k in node if k.startswith("$")]) != 1:
+            raise CorruptCheckpointError(f"malformed node {str(node)[:80]}")
+        kind = next(k for k in node if k.startswith("$"))
+        v = node[kind]
+        if kind == "$float":
+            return float(v)
+        if kind == "$np":
+            return np.dtype(v).type(self.dec(node["v"]))
+        if kind == "$bytes":
+            return base64.b64decode(v)
+        if kind == "$path":
+            return Path(v)
+        if kind == "$dtype":
+            return np.dtype(v if isinstance(v, str) else [tuple(f) for f in v])
+        if kind == "$class":
+            return _lookup(v, "class")
+        if kind == "$func":
+            return _lookup(v, "function")
+        if kind == "$enum":
+            cls = _lookup(v, "class")
+            if not issubclass(cls, enum.Enum):
+                raise CheckpointError(f"refusing to restore {v!r}: not an enum")
+            return cls[node["name"]]
+        if kind == "$ref":
+            obj = self.objs[v] if isinstance(v, int) and 0 <= v < len(self.objs) else None
+            if obj is None or obj is _RESERVED:
+                raise CorruptCheckpointError(f"bad reference {v!r}")
+            return obj
+        if kind == "$dict":
+            d: dict = {}
+            self.new(d)
+            for key, val in v.items():
+                d[key] = self.dec(val)
+            return d
+        if kind == "$items":
+            d = {}
+            self.new(d)
+            for key, val in v:
+                k = self.dec(key)
+                d[k] = self.dec(val)
+            return d
+        if kind == "$set":
+            s: set = set()
+            self.new(s)
+            s.update(self.dec(x) for x in v)
+            return s
+        if kind == "$obj":
+            cls = _lookup(v, "class")
+            obj = cls.__new__(cls)
+            self.new(obj)
+            for name in _transient(cls):
+                object.__setattr__(obj, name, None)
+            for name, val in node["attrs"].items():
+                object.__setattr__(obj, name, self.dec(val))
+            if callable(getattr(cls, "_checkpoint_restore", None)):
+                self.restore.append(obj)
+            return obj
+        # immutable or built-at-once nodes: numbered first, filled after their children
+        i = self.new()
+        if kind in ("$array", "$pool"):
+            obj = self.array(node)
+        elif kind == "$tuple":
+            obj = tuple(self.dec(x) for x in v)
+        elif kind == "$frozenset":
+            obj = frozenset(self.dec(x) for x in v)
+        elif kind == "$rng":
+            bg = self.dec(v)
+            if not isinstance(bg, np.random.BitGenerator):
+                raise CorruptCheckpointError("a generator without a bit generator")
+            obj = np.random.Generator(bg)
+        elif kind == "$bitgen":
+            if v not in _BITGENS:
+                raise CheckpointError(f"refusing to restore bit generator {v!r}")
+            obj = _BITGENS[v]()
+            obj.state = self.dec(node["state"])
+        elif kind == "$seedseq":
+            f = self.dec(v)
+            obj = np.random.SeedSequence(f["entropy"], spawn_key=tuple(f["spawn_key"]), pool_size=f["pool_size"],
+                                         n_children_spawned=f["n_children_spawned"])
+        elif kind == "$hook":
+            obj = _hook_named(v).load(self.dec(node["state"]))
+        else:
+            raise CorruptCheckpointError(f"unknown node kind {kind}")
+        self.objs[i] = obj
+        return obj
+
+
+def encode(root) -> tuple[Any, dict[str, np.ndarray]]:
+    """The JSON-able tree of ``root`` and its arrays by member name (see the module docstring)."""
+    e = _Encoder()
+    tree = e.enc(root, "")
+    return tree, e.members()
+
+
+def decode(tree, arrays) -> Any:
+    """Inverse of :func:`encode`: rebuild the object graph, then run the classes' ``_checkpoint_restore``."""
+    d = _Decoder(arrays)
+    root = d.dec(tree)
+    for obj in d.restore:
+        obj._checkpoint_restore()
+    return root
+
+
+# --------------------------------------------------------------------- files
+def _digest(tree_bytes: bytes, members: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256(tree_bytes)
+    for name in sorted(members):
+        a = np.ascontiguousarray(members[name])
+        h.update(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _json_bytes(x) -> np.ndarray:
+    return np.frombuffer(json.dumps(x, separators=(",", ":"), allow_nan=False).encode(), dtype=np.uint8)
+
+
+def _write(f, root, meta: dict | None) -> None:
+    tree, members = encode(root)
+    tree_bytes = json.dumps(tree, separators=(",", ":"), allow_nan=False).encode()
+    manifest = {"format": FORMAT, "version": VERSION, "sha256": _digest(tree_bytes, members), "meta": meta or {}}
+    np.savez(f, __manifest__=_json_bytes(manifest), __tree__=np.frombuffer(tree_bytes, dtype=np.uint8), **members)
+
+
+def save(path: str | Path, root, meta: dict | None = None) -> int:
+    """Write ``root`` to the checkpoint file ``path`` atomically; returns its size in bytes."""
+    path = Path(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        _write(f, root, meta)
+    return path.stat().st_size
+
+
+def read_manifest(path: str | Path) -> dict:
+    """The manifest of a checkpoint (format, version, sha256, meta) after checking format and version."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            manifest = json.loads(z["__manifest__"].tobytes())
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as e:
+        raise CorruptCheckpointError(f"{path}: unreadable ({type(e).__name__}: {e})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise CorruptCheckpointError(f"{path}: not an sgim checkpoint")
+    if manifest.get("version") != VERSION:
+        raise CheckpointVersionError(f"{path} has checkpoint format version {manifest.get('version')!r}; this sgim "
+                                     f"reads version {VERSION} only: refusing to resume (nothing was changed)")
+    return manifest
+
+
+def load(path: str | Path) -> tuple[Any, dict]:
+    """Read and verify a checkpoint: returns ``(root, meta)``.
+
+    Raises :class:`CorruptCheckpointError` (truncated, altered, unreadable) or
+    :class:`CheckpointVersionError` (another format version)."""
+    manifest = read_manifest(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            members = {k: z[k] for k in z.files if k not in ("__manifest__", "__tree__")}
+            tree_bytes = z["__tree__"].tobytes()
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise CorruptCheckpointError(f"{path}: unreadable ({type(e).__name__}: {e})") from None
+    if _digest(tree_bytes, members) != manifest.get("sha256"):
+        raise CorruptCheckpointError(f"{path}: checksum mismatch")
+    try:
+        tree = json.loads(tree_bytes)
+    except json.JSONDecodeError as e:
+        raise CorruptCheckpointError(f"{path}: bad tree ({e})") from None
+    return decode(tree, members), manifest.get("meta", {})
+
+
+def dumps(root) -> bytes:
+    """``root`` as checkpoint bytes (what :func:`save` writes)."""
+    buf = io.BytesIO()
+    _write(buf, root, None)
+    return buf.getvalue()
+
+
+# ------------------------------------------------------------ a run's folder
+class Checkpoints:
+    """The checkpoints of one run folder, ``ckpt-<episode>.npz``; the newest ``keep`` are kept."""
+
+    PATTERN = re.compile(r"^ckpt-(\d+)\.npz$")
+
+    def __init__(self, folder: str | Path, keep: int = 2) -> None:
+        self.folder = Path(folder)
+        self.keep = max(1, int(keep))
+
+    def files(self) -> list[Path]:
+        """Checkpoint files, newest (highest episode) first."""
+        if not self.folder.is_dir():
+            return []
+        found = [(int(m.group(1)), p) for p in self.folder.iterdir() if (m := self.PATTERN.match(p.name))]
+        return [p for _, p in sorted(found, reverse=True)]
+
+    def write(self, episode: int, root, meta: dict | None = None) -> tuple[Path, int]:
+        """Save ``root`` as the checkpoint of ``episode``, then drop all but the newest ``keep``."""
+        path = self.folder / f"ckpt-{int(episode):09d}.npz"
+        size = save(path, root, {"episode": int(episode), **(meta or {})})
+        for old in self.files()[self.keep:]:
+            old.unlink(missing_ok=True)
+        return path, size
+
+    def latest(self, notify: Callable[[str], None] = print) -> tuple[Any, dict, Path] | None:
+        """The newest good checkpoint ``(root, meta, path)``, or None when there is none.
+
+        A corrupted one is reported by ``notify`` in one line and skipped; a
+        checkpoint of another format version raises CheckpointVersionError."""
+        for path in self.files():
+            try:
+                root, meta = load(path)
+            except CheckpointVersionError:
+                raise
+            except CorruptCheckpointError as e:
+                notify(f"checkpoint {path} is corrupted ({str(e).removeprefix(str(path) + ': ')}); "
+                       "falling back to the previous one")
+                continue
+            return root, meta, path
+        return None
