@@ -77,6 +77,50 @@ def run(
 
 
 @app.command()
+def sweep(
+    file: Path = typer.Argument(..., help="sweep file (TOML, see sgim/experiments/sweep.py or the README)"),
+    jobs: Optional[int] = typer.Option(None, help="local processes running at once (default: the number of cores)"),
+    cluster: Optional[str] = typer.Option(None, help="address of a running Dask scheduler, e.g. tcp://host:8786"),
+    cluster_timeout: float = typer.Option(5.0, help="seconds to wait for the Dask scheduler to answer"),
+    out: Optional[Path] = typer.Option(None, help="output root instead of the file's sweep.out"),
+    list_: bool = typer.Option(False, "--list", help="print every run folder and its state; run nothing"),
+) -> None:
+    """Run every combination of a sweep file, each as its own run folder; finished runs are skipped, unfinished resumed."""
+    import os
+
+    from .experiments.sweep import PlainDisplay, RichDisplay, SweepError, load_sweep, run_state, run_sweep
+
+    if jobs is not None and jobs < 1:
+        die(f"--jobs must be >= 1, got {jobs}")
+    if cluster is not None and jobs is not None:
+        die("--jobs is for local runs; a cluster's workers decide how many runs go at once")
+    try:
+        sw = load_sweep(file, out)
+        if list_:
+            for spec in sw.runs:
+                typer.echo(f"{run_state(spec):7s}{spec.out}")
+            return
+        from rich.console import Console
+
+        console = Console()
+        display = RichDisplay(console) if sys.stdout.isatty() else PlainDisplay(typer.echo)
+        typer.echo(f"sweep {file}: {len(sw.runs)} runs under {sw.out}/ on "
+                   + (f"the Dask cluster {cluster}" if cluster else f"{jobs or os.cpu_count()} local processes"))
+        outcome = run_sweep(sw, jobs=jobs, cluster=cluster, display=display, cluster_timeout=cluster_timeout)
+    except SweepError as e:
+        die(str(e))
+    except KeyboardInterrupt:
+        typer.echo("interrupted: run the same command again to resume the unfinished runs", err=True)
+        raise typer.Exit(130)
+    typer.echo(f"sweep finished: {len(outcome.finished)} run now, {len(outcome.skipped)} already finished, "
+               f"{len(outcome.failed)} failed; results: sgim results {sw.out}")
+    if outcome.failed:
+        for label, error in outcome.failed.items():
+            typer.echo(f"error: {label}: {error}", err=True)
+        raise typer.Exit(1)
+
+
+@app.command()
 def envs() -> None:
     """List the environments."""
     from .envs import ENVIRONMENTS

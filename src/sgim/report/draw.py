@@ -69,13 +69,20 @@ def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
     return path
 
 
+def figure(**kwargs):
+    """A matplotlib Figure outside pyplot (no global state: safe in threads, no pyplot import)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
+
+
 def save_figure(fig, path: Path) -> Path:
-    """Save a matplotlib figure atomically as PNG and close it."""
-    plt = _pyplot()
+    """Save a matplotlib figure atomically as PNG and close it (when pyplot manages it)."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    if getattr(fig.canvas, "manager", None) is not None:
+        _pyplot().close(fig)
     return path
 
 
-__all__ = ["render_arm_episode", "save_figure"]
+__all__ = ["figure", "render_arm_episode", "save_figure"]

@@ -7,17 +7,17 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from .draw import _pyplot, save_figure
+from .draw import figure, save_figure
 
 
 def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
     """One panel per outcome space: mean normalised test error (line) +- its std over test goals (band)."""
-    plt = _pyplot()
     data = metrics.to_pydict()
     spaces = list(dict.fromkeys(data["space"]))
     cols = min(3, len(spaces))
     rows = int(np.ceil(len(spaces) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False, sharex=True)
+    fig = figure(figsize=(4 * cols, 3 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
     ep = np.asarray(data["episode"])
     err = np.asarray(data["error"])
     std = np.asarray(data["error_std"])
