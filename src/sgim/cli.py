@@ -121,6 +121,62 @@ def sweep(
 
 
 @app.command()
+def results(
+    root: Path = typer.Argument(..., help="folder holding run folders (a sweep's output root, or any folder)"),
+    format_: str = typer.Option("table", "--format", help="table (mean +- sem over seeds), json or csv (records)"),
+    curves: bool = typer.Option(False, help="json / csv: every evaluation, not only the final one"),
+) -> None:
+    """Final test error per space per (env, algorithm) over seeds, and episodes/s, of every finished run under ROOT."""
+    import csv
+    import json
+
+    from .experiments.results import aggregate, find_runs, format_table, records
+
+    if format_ not in ("table", "json", "csv"):
+        die(f"--format must be table, json or csv, got {format_!r}")
+    if not root.is_dir():
+        die(f"no such folder: {root}")
+    runs, unfinished = find_runs(root)
+    if not runs:
+        die(f"no finished run folder under {root}" + (f" ({len(unfinished)} unfinished)" if unfinished else ""))
+    if unfinished:
+        typer.echo(f"note: {len(unfinished)} unfinished run folder(s) left out", err=True)
+    if format_ == "table":
+        typer.echo(format_table(aggregate(runs)))
+        return
+    recs = records(runs, curves=curves)
+    if format_ == "json":
+        typer.echo(json.dumps(recs, indent=1))
+    else:
+        writer = csv.DictWriter(sys.stdout, fieldnames=list(recs[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(recs)
+
+
+@app.command()
+def report(
+    root: Path = typer.Argument(..., help="folder holding finished run folders (e.g. a sweep's output root)"),
+    goals: int = typer.Option(2, help="test goals per outcome space whose solutions are rendered"),
+    out: Optional[Path] = typer.Option(None, help="report folder (default ROOT/report, rewritten each time)"),
+) -> None:
+    """Write ROOT/report/index.html: learning curves, strategy/task/teacher choice, sequence lengths,
+    hierarchy, and renderings of the learner's test solutions (one PNG beside the page per figure)."""
+    from .experiments.checkpoint import CheckpointError
+    from .report.page import build_report
+
+    if goals < 1:
+        die(f"--goals must be >= 1, got {goals}")
+    if not root.is_dir():
+        die(f"no such folder: {root}")
+    try:
+        rep = build_report(root, out, goals, notify=lambda m: typer.echo(f"note: {m}", err=True))
+    except (FileNotFoundError, CheckpointError) as e:
+        die(str(e))
+    typer.echo(f"wrote {rep.index} ({len(rep.figures)} figures"
+               + (f"; skipped: {', '.join(rep.skipped)}" if rep.skipped else "") + ")")
+
+
+@app.command()
 def envs() -> None:
     """List the environments."""
     from .envs import ENVIRONMENTS

@@ -45,8 +45,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..algorithms import algorithm, resolve_config
-from ..config import ConfigError, to_toml
+from ..config import ConfigError
 from ..envs import UnknownNameError, env_class
+from .results import variant_label
 from .run import RunFolderError, check_same_run, is_finished, run_experiment, validate
 
 KEYS = ("envs", "algorithms", "seeds", "episodes", "eval_every", "checkpoint_every", "out", "set")
@@ -85,11 +86,6 @@ class Sweep:
     out: Path
     runs: list[RunSpec]
     grid: dict[str, list]
-
-
-def _literal(value: Any) -> str:
-    text = to_toml({"v": {"v": value}}).splitlines()[1][len("v = "):]
-    return text.strip('"').replace(", ", ",").replace("/", "_").replace(" ", "_")
 
 
 def _list(section: dict, key: str, kind: type) -> list:
@@ -186,7 +182,7 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
             validate(env, algo, episodes, 0, eval_every, checkpoint_every)
         except (ConfigError, UnknownNameError) as err:
             raise SweepError(f"sweep.set: {err}" if point else str(err)) from None
-        variant = ",".join(f"{k}={_literal(v)}" for k, v in point.items())
+        variant = variant_label(point)
         folder = "/".join(p for p in (env, algo, variant) if p)
         if folder in labels and labels[folder] != point:
             raise SweepError(f"sweep.set: two grid points share the folder name {variant!r}")

@@ -1,0 +1,136 @@
+"""Results of many runs: every finished run folder under a root, read with pyarrow.
+
+A run folder is finished when it holds summary.json (written last, see
+:mod:`sgim.experiments.run`).  Runs are grouped by (env, algorithm, variant,
+episodes), the variant being the parameters given with ``--set`` or a
+sweep's grid (config.toml's ``[overrides]``, as ``key=value,...``).  The
+final error of a group in a space is the mean over its seeds of each run's
+test error at its last episode, with the standard error of the mean
+
+    sem = std(errors, ddof=1) / sqrt(n)        (undefined, shown as "-", for n = 1)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+
+@dataclass
+class RunInfo:
+    """One finished run folder."""
+
+    path: Path
+    rel: str
+    env: str
+    algorithm: str
+    seed: int
+    episodes: int
+    variant: str
+    summary: dict
+
+    @property
+    def group(self) -> tuple[str, str, str, int]:
+        return self.env, self.algorithm, self.variant, self.episodes
+
+    @property
+    def label(self) -> str:
+        """The algorithm, with its variant when it has one (the name used in figures)."""
+        return f"{self.algorithm} [{self.variant}]" if self.variant else self.algorithm
+
+
+def variant_label(overrides: dict) -> str:
+    """``key=value,key=value`` in the given order, values as TOML literals (the sweep's folder names)."""
+    from ..config import to_toml
+
+    def literal(value) -> str:
+        text = to_toml({"v": {"v": value}}).splitlines()[1][len("v = "):]
+        return text.strip('"').replace(", ", ",").replace("/", "_").replace(" ", "_")
+
+    return ",".join(f"{k}={literal(v)}" for k, v in overrides.items())
+
+
+def find_runs(root: str | Path) -> tuple[list[RunInfo], list[Path]]:
+    """Finished runs under ``root`` (sorted by path) and the unfinished run folders (config.toml, no summary)."""
+    root = Path(root)
+    runs, unfinished = [], []
+    for config in sorted(root.rglob("config.toml"), key=_natural):
+        folder = config.parent
+        if "report" in folder.relative_to(root).parts:
+            continue
+        if not (folder / "summary.json").is_file() or not (folder / "metrics.parquet").is_file():
+            unfinished.append(folder)
+            continue
+        cfg = tomllib.loads(config.read_text())
+        summary = json.loads((folder / "summary.json").read_text())
+        run = cfg.get("run", {})
+        runs.append(RunInfo(folder, str(folder.relative_to(root)) if folder != root else ".", run["env"],
+                            run["algorithm"], int(run["seed"]), int(run["episodes"]),
+                            variant_label(cfg.get("overrides", {})), summary))
+    return runs, unfinished
+
+
+def _natural(path: Path) -> list:
+    """Sort key where digit runs compare as numbers (seed-2 before seed-10, =50 before =100)."""
+    return [(0, int(t), "") if t.isdigit() else (1, 0, t) for t in re.split(r"(\d+)", str(path))]
+
+
+def metrics(run: RunInfo):
+    """The run's metrics.parquet as a pyarrow Table."""
+    return pq.read_table(run.path / "metrics.parquet", columns=["episode", "space", "error"])
+
+
+def records(runs: list[RunInfo], curves: bool = False) -> list[dict]:
+    """One record per run and space at its final evaluation (every evaluation with ``curves``)."""
+    out = []
+    for run in runs:
+        table = metrics(run)
+        episode = np.asarray(table.column("episode"))
+        keep = np.ones(len(episode), bool) if curves else episode == episode.max()
+        spaces = table.column("space").to_pylist()
+        errors = np.asarray(table.column("error"))
+        for i in np.flatnonzero(keep):
+            out.append({"env": run.env, "algorithm": run.algorithm, "variant": run.variant, "seed": run.seed,
+                        "space": spaces[i], "episode": int(episode[i]), "error": float(errors[i]), "run": run.rel})
+    return out
+
+
+def sem(values) -> float:
+    x = np.asarray(values, dtype=float)
+    return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
+
+
+def aggregate(runs: list[RunInfo]) -> list[dict]:
+    """Per (env, algorithm, variant, episodes) and space: seeds, mean and sem of the final error, episodes/s."""
+    finals = records(runs)
+    groups: dict[tuple, list[RunInfo]] = {}
+    for run in runs:
+        groups.setdefault(run.group, []).append(run)
+    rows = []
+    for key, members in groups.items():
+        rels = {m.rel for m in members}
+        mine = [r for r in finals if r["run"] in rels]
+        speeds = [m.summary.get("episodes_per_s") for m in members if m.summary.get("episodes_per_s") is not None]
+        for space in dict.fromkeys(r["space"] for r in mine):
+            errors = [r["error"] for r in mine if r["space"] == space]
+            rows.append({"env": key[0], "algorithm": key[1], "variant": key[2], "episodes": key[3], "space": space,
+                         "seeds": len(errors), "mean": float(np.mean(errors)), "sem": sem(errors),
+                         "episodes_per_s": float(np.mean(speeds)) if speeds else float("nan")})
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    """The aggregate as aligned text columns."""
+    head = ["env", "algorithm", "variant", "episodes", "space", "seeds", "final error (mean +- sem)", "episodes/s"]
+    body = [[r["env"], r["algorithm"], r["variant"] or "-", str(r["episodes"]), r["space"], str(r["seeds"]),
+             f"{r['mean']:.4f} +- " + ("-" if math.isnan(r["sem"]) else f"{r['sem']:.4f}"),
+             "-" if math.isnan(r["episodes_per_s"]) else f"{r['episodes_per_s']:.1f}"] for r in rows]
+    widths = [max(len(x) for x in col) for col in zip(head, *body)]
+    return "\n".join("  ".join(x.ljust(w) for x, w in zip(line, widths)).rstrip() for line in [head, *body])

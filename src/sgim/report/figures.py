@@ -1,0 +1,252 @@
+"""Figures comparing runs: one colour per algorithm (with its variant) in every figure.
+
+* :func:`curves`: test error per outcome space against episodes, mean over
+  seeds (line) +- standard error of the mean (band), per algorithm;
+* :func:`choice_over_time`: the share of each choice (strategy, teacher or
+  task) among the episodes of each task in successive windows of episodes,
+  seeds pooled;
+* :func:`bars`: a value per task and algorithm, mean +- sem over seeds
+  (the test sequence length);
+* :func:`hierarchy`: the learned hierarchy, task -> the spaces its
+  procedures use, edge width and label = share of its procedures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .draw import figure, save_figure
+
+PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
+           "#7f7f7f"]
+"""Algorithm colours, in the order of the labels (sorted names) of a report."""
+
+CHOICE_PALETTE = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c",
+                  "#ccb974", "#64b5cd"]
+
+
+def colours(labels: list[str]) -> dict[str, str]:
+    """A fixed colour per label, by its rank among ``labels``."""
+    return {label: PALETTE[i % len(PALETTE)] for i, label in enumerate(labels)}
+
+
+def _ncol(names: list[str], width: int = 150) -> int:
+    """Legend columns so that a row of entries fits in about ``width`` characters."""
+    return max(1, min(len(names), 4, width // max(1, max(len(n) + 6 for n in names))))
+
+
+def _wrap(label: str, width: int = 16) -> str:
+    """A label broken into lines at '[' and ',' (algorithm [key=value,key=value])."""
+    import textwrap
+
+    parts = label.replace(" [", "\n[").replace(",", ",\n").split("\n")
+    return "\n".join(line for p in parts for line in textwrap.wrap(p, width) or [""])
+
+
+def _bottom_labels(axes, n: int) -> None:
+    """Hide the unused panels of a grid; the lowest panel of each column shows the episode axis."""
+    cols = axes.shape[1]
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for i, ax in enumerate(axes.flat[:n]):
+        if i + cols >= n:
+            ax.tick_params(labelbottom=True)
+            ax.set_xlabel("episode")
+
+
+def _grid(n: int, cols: int = 3):
+    cols = max(1, min(cols, n))
+    return int(np.ceil(n / cols)), cols
+
+
+def curves(series: dict[str, dict[str, tuple]], colour: dict[str, str], path: Path, title: str) -> Path:
+    """``series[space][label] = (episodes, mean, sem, n_seeds)``: one panel per space."""
+    spaces = list(series)
+    rows, cols = _grid(len(spaces))
+    fig = figure(figsize=(4.3 * cols, 3.2 * rows + 0.6))
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
+    for ax, space in zip(axes.flat, spaces):
+        for label, (ep, mean, sem, n) in series[space].items():
+            c = colour[label]
+            ax.plot(ep, mean, "-", color=c, lw=1.8, label=f"{label} ({n} seed{'s' if n > 1 else ''})")
+            band = np.nan_to_num(sem)
+            ax.fill_between(ep, np.maximum(mean - band, 0), mean + band, color=c, alpha=0.2, lw=0)
+        ax.set_title(space)
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    _bottom_labels(axes, len(spaces))
+    for ax in axes[:, 0]:
+        ax.set_ylabel("test error\n(normalised distance)")
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    ncol = _ncol(names)
+    nrows = int(np.ceil(len(names) / ncol))
+    fig.legend(handles, names, loc="upper center", ncol=ncol, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 1.0))
+    fig.suptitle(f"{title}\nline: mean over seeds, band: +- standard error of the mean", fontsize=10, y=0.0,
+                 va="bottom")
+    top = 1 - (0.25 + 0.22 * nrows) / fig.get_figheight()
+    fig.tight_layout(rect=(0, 0.45 / fig.get_figheight(), 1, top))
+    return save_figure(fig, path)
+
+
+def _stack(ax, x: np.ndarray, by: dict[str, np.ndarray], choices: list[str], cc: dict[str, str]) -> None:
+    """Stacked bars, one per window of episodes: the share of each choice."""
+    width = (x[1] - x[0]) if len(x) > 1 else 1.0
+    bottom = np.zeros(len(x))
+    for k in choices:
+        ax.bar(x, by[k], width, bottom=bottom, color=cc[k], lw=0)
+        bottom = bottom + by[k]
+    ax.set_ylim(0, 1)
+
+
+def _choice_legend(fig, choices: list[str], cc: dict[str, str], what: str) -> int:
+    from matplotlib.patches import Patch
+
+    ncol = _ncol(choices, 110)
+    fig.legend([Patch(color=cc[k]) for k in choices], choices, loc="upper center", ncol=ncol, fontsize=9,
+               frameon=False, title=what, title_fontsize=9)
+    return int(np.ceil(len(choices) / ncol))
+
+
+def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], colour: dict[str, str],
+                     path: Path, title: str, what: str) -> Path:
+    """``shares[label][task] = (window centres, {choice: share array})``: rows = algorithms, columns = tasks
+    (a grid of one panel per algorithm when there is a single column)."""
+    labels = list(shares)
+    tasks = list(dict.fromkeys(t for per in shares.values() for t in per))
+    cc = {c: CHOICE_PALETTE[i % len(CHOICE_PALETTE)] for i, c in enumerate(choices)}
+    if len(tasks) == 1:
+        rows, cols = _grid(len(labels), 3)
+        fig = figure(figsize=(4.4 * cols, 2.6 * rows + 1.6))
+        axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
+        for ax, label in zip(axes.flat, labels):
+            _stack(ax, *shares[label][tasks[0]], choices, cc)
+            ax.set_title(label, color=colour[label], fontsize=10)
+        _bottom_labels(axes, len(labels))
+        for ax in axes[:, 0]:
+            ax.set_ylabel(f"share of {tasks[0]}")
+        lines = _choice_legend(fig, choices, cc, what)
+        h = fig.get_figheight()
+        fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
+        fig.tight_layout(rect=(0, 0.35 / h, 1, 1 - (0.45 + 0.22 * lines) / h))
+        return save_figure(fig, path)
+    margin = 1.5
+    fig = figure(figsize=(2.5 * len(tasks) + margin, 2.0 * len(labels) + 1.3))
+    axes = fig.subplots(len(labels), len(tasks), squeeze=False, sharex=True, sharey=True)
+    for r, label in enumerate(labels):
+        for c, task in enumerate(tasks):
+            ax = axes[r, c]
+            if task in shares[label]:
+                _stack(ax, *shares[label][task], choices, cc)
+            else:
+                ax.text(0.5, 0.5, "not a task of\nthis algorithm", ha="center", va="center", fontsize=8,
+                        color="#777777", transform=ax.transAxes)
+                ax.set_ylim(0, 1)
+            if r == 0:
+                ax.set_title(task, fontsize=10)
+            if c == 0:
+                ax.set_ylabel("share of episodes", fontsize=8)
+            if r == len(labels) - 1:
+                ax.set_xlabel("episode")
+    lines = _choice_legend(fig, choices, cc, what)
+    fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
+    h = fig.get_figheight()
+    fig.tight_layout(rect=(margin / fig.get_figwidth(), 0.4 / h, 1, 1 - (0.45 + 0.22 * lines) / h))
+    for r, label in enumerate(labels):
+        box = axes[r, 0].get_position()
+        fig.text(0.008, (box.y0 + box.y1) / 2, _wrap(label), ha="left", va="center", fontsize=9,
+                 color=colour[label], fontweight="bold")
+    return save_figure(fig, path)
+
+
+def bars(values: dict[str, dict[str, list[float]]], colour: dict[str, str], path: Path, title: str,
+         ylabel: str) -> Path:
+    """``values[label][task] = per-seed values``: grouped bars, mean +- sem."""
+    labels = list(values)
+    tasks = list(dict.fromkeys(t for per in values.values() for t in per))
+    fig = figure(figsize=(min(13.0, max(6.0, 0.45 * len(tasks) * max(1, len(labels)) + 2.5)), 4.4))
+    ax = fig.subplots()
+    width = 0.8 / max(1, len(labels))
+    x = np.arange(len(tasks))
+    for i, label in enumerate(labels):
+        per = [values[label].get(t, []) for t in tasks]
+        m = [np.mean(v) if v else np.nan for v in per]
+        s = [np.std(v, ddof=1) / np.sqrt(len(v)) if len(v) > 1 else 0.0 for v in per]
+        ax.bar(x + (i - (len(labels) - 1) / 2) * width, m, width, yerr=s, color=colour[label], label=label,
+               capsize=3)
+    ax.set_xticks(x, tasks)
+    ax.set_xlabel("task (outcome space)")
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(bottom=0)
+    ax.grid(axis="y", alpha=0.3)
+    ncol = _ncol(labels, 120)
+    lines = int(np.ceil(len(labels) / ncol))
+    fig.legend(fontsize=9, frameon=False, loc="upper center", ncol=ncol)
+    fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
+    h = fig.get_figheight()
+    fig.tight_layout(rect=(0, 0.3 / h, 1, 1 - (0.15 + 0.22 * lines) / h))
+    return save_figure(fig, path)
+
+
+def levels(edges: dict[str, dict[str, float]]) -> dict[str, int]:
+    """Level of each node: 0 when it uses nothing, else 1 + the highest level it uses (cycles cut)."""
+    nodes = list(dict.fromkeys([*edges, *(s for used in edges.values() for s in used)]))
+    level: dict[str, int] = {}
+
+    def visit(n: str, stack: tuple) -> int:
+        if n in level:
+            return level[n]
+        below = [visit(m, stack + (n,)) for m in edges.get(n, {}) if m not in stack and m != n]
+        level[n] = 1 + max(below) if below else 0
+        return level[n]
+
+    for n in nodes:
+        visit(n, ())
+    return level
+
+
+def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, str], path: Path, title: str) -> Path:
+    """``graphs[label][task][space] = share``: one panel per algorithm, nodes by level, arrows task -> space."""
+    from matplotlib.patches import FancyArrowPatch
+
+    labels = list(graphs)
+    fig = figure(figsize=(5.2 * len(labels), 4.8))
+    axes = fig.subplots(1, len(labels), squeeze=False)[0]
+    for ax, label in zip(axes, labels):
+        edges = graphs[label]
+        lv = levels(edges)
+        by_level: dict[int, list[str]] = {}
+        for n, l in lv.items():
+            by_level.setdefault(l, []).append(n)
+        pos = {}
+        for l, names in by_level.items():
+            for i, n in enumerate(sorted(names)):
+                pos[n] = ((i + 1) / (len(names) + 1), l)
+        top = max(by_level) if by_level else 0
+        for task, used in edges.items():
+            for space, share in used.items():
+                if share <= 0 or space == task:
+                    continue
+                arrow = FancyArrowPatch(pos[task], pos[space], arrowstyle="-|>", mutation_scale=12,
+                                        lw=0.5 + 4 * share, color=colour[label], alpha=0.75,
+                                        shrinkA=16, shrinkB=16, connectionstyle="arc3,rad=0.08")
+                ax.add_patch(arrow)
+                t = 0.5 / max(1, lv[task] - lv[space])    # edges over several levels: label near the task
+                mx = pos[task][0] + t * (pos[space][0] - pos[task][0])
+                my = pos[task][1] + t * (pos[space][1] - pos[task][1])
+                ax.text(mx, my, f"{share:.0%}", fontsize=7, ha="center", va="center",
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+        for n, (x, y) in pos.items():
+            ax.text(x, y, n, ha="center", va="center", fontsize=9,
+                    bbox=dict(boxstyle="round,pad=0.3", fc="#f2f2f2", ec="#555555"))
+        ax.set_xlim(0, 1)
+        ax.set_ylim(-0.5, top + 0.5)
+        ax.set_yticks(range(top + 1), [f"level {i}" for i in range(top + 1)])
+        ax.set_xticks([])
+        ax.set_title(label, color=colour[label])
+        for side in ("top", "right", "bottom"):
+            ax.spines[side].set_visible(False)
+    fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return save_figure(fig, path)

@@ -1,0 +1,286 @@
+"""``sgim report ROOT``: one self-contained HTML page comparing every finished run under ROOT.
+
+ROOT/report/index.html embeds each figure as base64 PNG; each figure is also
+saved beside it as a PNG.  Per environment:
+
+* learning curves per outcome space, mean +- sem over seeds per algorithm;
+* strategy choice per task over time, and task choice over time (episodes.parquet);
+* teacher choice per task over time (skipped when no episode asked a teacher);
+* test sequence length per task (summary.json ``test_sequence_length``, skipped when absent);
+* the learned hierarchy (summary.json ``hierarchy`` = {task: {"spaceA,spaceB": share}}, skipped when absent);
+* the learner's test solutions: for a few test goals per space, the learner
+  restored from its final checkpoint gives its compound action
+  (``learner.exploit``) and the environment renders it (``env.render``).
+
+An algorithm keeps one colour in every figure.  The folder ROOT/report is
+the report's own: it is rewritten each time.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from ..experiments.files import write_text
+from ..experiments.results import RunInfo, aggregate, find_runs, format_table
+from . import figures
+
+WINDOWS = 20
+NO_TASK = "(no task)"
+OWN = "(no teacher)"
+
+
+@dataclass
+class Report:
+    """What was written: the page, the figure ids (in page order) and the sections skipped (id -> reason)."""
+
+    index: Path
+    figures: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()
+
+
+def _mean_curves(runs: list[RunInfo]) -> dict[str, dict[str, tuple]]:
+    """series[space][label] = (episodes, mean, sem, n) over the seeds of each label (common episodes only)."""
+    per: dict[str, dict[str, list[dict[int, float]]]] = {}
+    for run in runs:
+        t = pq.read_table(run.path / "metrics.parquet", columns=["episode", "space", "error"]).to_pydict()
+        by_space: dict[str, dict[int, float]] = {}
+        for e, s, err in zip(t["episode"], t["space"], t["error"]):
+            by_space.setdefault(s, {})[e] = err
+        for s, curve in by_space.items():
+            per.setdefault(s, {}).setdefault(run.label, []).append(curve)
+    series: dict[str, dict[str, tuple]] = {}
+    for space, by_label in per.items():
+        for label, curves in sorted(by_label.items()):
+            common = sorted(set.intersection(*(set(c) for c in curves)))
+            y = np.array([[c[e] for e in common] for c in curves])
+            sem = y.std(axis=0, ddof=1) / np.sqrt(len(y)) if len(y) > 1 else np.full(len(common), np.nan)
+            series.setdefault(space, {})[label] = (np.array(common), y.mean(axis=0), sem, len(y))
+    return series
+
+
+def _choices(runs: list[RunInfo], column: str, fill: str, by_task: bool = True,
+             order: list[str] | None = None) -> tuple[dict, list[str]]:
+    """shares[label][task] = (window centres, {choice: share}) of ``column`` among each task's episodes
+    (among all episodes, under "all episodes", when not ``by_task``); null values count as ``fill``."""
+    counts: dict[str, dict[str, dict[str, np.ndarray]]] = {}
+    choices: dict[str, None] = {}
+    edges = np.linspace(0, max(r.episodes for r in runs), WINDOWS + 1)
+    for run in runs:
+        t = pq.read_table(run.path / "episodes.parquet", columns=["episode", "task", column]).to_pydict()
+        window = np.clip(np.searchsorted(edges, np.asarray(t["episode"]), side="right") - 1, 0, WINDOWS - 1)
+        tasks = np.array([x if x is not None else NO_TASK for x in t["task"]] if by_task
+                         else ["all episodes"] * len(window), dtype=object)
+        values = np.array([x if x is not None else fill for x in t[column]], dtype=object)
+        for task in dict.fromkeys(tasks):
+            rows = tasks == task
+            for choice in dict.fromkeys(values[rows]):
+                choices[choice] = None
+                slot = counts.setdefault(run.label, {}).setdefault(task, {}).setdefault(choice, np.zeros(WINDOWS))
+                slot += np.bincount(window[rows & (values == choice)], minlength=WINDOWS)
+    rank = {c: i for i, c in enumerate(order or [])}
+    names = sorted(choices, key=lambda c: (c == fill, rank.get(c, len(rank)), c))
+    centres = (edges[:-1] + edges[1:]) / 2
+    shares: dict = {}
+    for label in sorted(counts):
+        for task in sorted(counts[label], key=lambda k: (k == NO_TASK, rank.get(k, len(rank)), k)):
+            by = counts[label][task]
+            total = sum(by.values())
+            shares.setdefault(label, {})[task] = (centres, {c: by.get(c, np.zeros(WINDOWS)) / np.maximum(total, 1)
+                                                             for c in names})
+    return shares, names
+
+
+def _space_order(runs: list[RunInfo]) -> list[str]:
+    return list(dict.fromkeys(s for r in runs for s in r.summary.get("final_error", {})))
+
+
+def _sequence_lengths(runs: list[RunInfo]) -> dict[str, dict[str, list[float]]]:
+    values: dict[str, dict[str, list[float]]] = {}
+    for run in runs:
+        tsl = run.summary.get("test_sequence_length")
+        if isinstance(tsl, dict):
+            for task, v in tsl.items():
+                if isinstance(v, (int, float)):
+                    values.setdefault(run.label, {}).setdefault(task, []).append(float(v))
+    return {k: values[k] for k in sorted(values)}
+
+
+def _hierarchies(runs: list[RunInfo]) -> dict[str, dict[str, dict[str, float]]]:
+    """graphs[label][task][space] = mean over seeds of the share of the task's procedures that use space."""
+    sums: dict[str, dict[str, dict[str, float]]] = {}
+    seeds: dict[str, int] = {}
+    for run in runs:
+        h = run.summary.get("hierarchy")
+        if not isinstance(h, dict) or not h:
+            continue
+        seeds[run.label] = seeds.get(run.label, 0) + 1
+        for task, procedures in h.items():
+            g = sums.setdefault(run.label, {}).setdefault(task, {})
+            for key, share in (procedures or {}).items():
+                for space in dict.fromkeys(s.strip() for s in str(key).split(",") if s.strip()):
+                    g[space] = g.get(space, 0.0) + float(share)
+    return {label: {t: {s: v / seeds[label] for s, v in used.items()} for t, used in sums[label].items()}
+            for label in sorted(sums)}
+
+
+def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[[str], None]) -> list[tuple]:
+    """(label, seed, space, png path, caption) for each rendered test solution."""
+    from ..competence import normalised_distance
+    from ..evaluation import load
+    from ..experiments.checkpoint import CheckpointError, Checkpoints
+
+    shots = []
+    first: dict[str, RunInfo] = {}
+    for run in sorted(runs, key=lambda r: r.seed):
+        first.setdefault(run.label, run)
+    for label in sorted(first):
+        run = first[label]
+        try:
+            found = Checkpoints(run.path / "checkpoints").latest(notify)
+        except CheckpointError as e:
+            notify(f"{run.rel}: {e}")
+            continue
+        if found is None:
+            notify(f"{run.rel}: no checkpoint to restore the learner from; no test solutions shown")
+            continue
+        learner = found[0]["learner"]
+        env = learner.env
+        goals = load(run.env)
+        for space, g in goals.items():
+            picks = np.unique(np.linspace(0, len(g) - 1, per_space).round().astype(int))
+            for j, goal in zip(picks, learner.exploit(space, g[picks])):
+                name = f"solution-{_slug(run.env)}-{_slug(label)}-{space}-{j}.png"
+                if goal is None:
+                    shots.append((label, run.seed, space, None, f"{space}: no known means for test goal {j}"))
+                    continue
+                env.reset()
+                reached = env.execute(goal).outcomes[space]
+                d = float(normalised_distance(env.outcome_spaces[space], g[j], reached))
+                caption = (f"{space}, test goal {j} = ({', '.join(f'{v:.2f}' for v in g[j])}): "
+                           f"{len(goal)} primitive(s), error {d:.3f}")
+                title = (f"{label}, seed {run.seed}, after {learner.episode} episodes\n"
+                         f"test goal {j} of {space}: error {d:.3f} with {len(goal)} primitive(s)")
+                env.render(goal, out / name, title=title)
+                shots.append((label, run.seed, space, out / name, caption))
+    return shots
+
+
+# --------------------------------------------------------------------- page
+_CSS = """body{font-family:system-ui,sans-serif;max-width:1400px;margin:1em auto;padding:0 1em;color:#222}
+figure{margin:1em 0}img{max-width:100%;border:1px solid #ddd}figcaption{font-size:.9em;color:#444}
+pre{background:#f6f6f6;padding:.6em;overflow-x:auto;font-size:.85em}.skip{color:#777;font-style:italic}
+.shots{display:flex;flex-wrap:wrap;gap:8px}.shots figure{width:32%;margin:0}h2{border-bottom:1px solid #ccc}"""
+
+
+def _img(path: Path, fid: str, caption: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode()
+    return (f'<figure id="{fid}"><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{html.escape(caption)} <a href=\"{path.name}\">{path.name}</a></figcaption></figure>")
+
+
+def build_report(root: str | Path, out: str | Path | None = None, goals_per_space: int = 2,
+                 notify: Callable[[str], None] = print) -> Report:
+    """Write ``out`` (default ROOT/report)/index.html and its PNGs; see the module docstring."""
+    root = Path(root)
+    out = Path(out) if out is not None else root / "report"
+    runs, unfinished = find_runs(root)
+    if not runs:
+        raise FileNotFoundError(f"no finished run folder under {root}")
+    out.mkdir(parents=True, exist_ok=True)
+    labels = sorted({r.label for r in runs})
+    colour = figures.colours(labels)
+    report = Report(out / "index.html")
+    parts = [f"<h1>sgim report</h1><p>{len(runs)} finished runs under <code>{html.escape(str(root))}</code>"
+             + (f", {len(unfinished)} unfinished left out" if unfinished else "") + ". Algorithms: "
+             + ", ".join(f'<b style="color:{colour[l]}">{html.escape(l)}</b>' for l in labels) + ".</p>",
+             "<h2>Final test error</h2><pre>" + html.escape(format_table(aggregate(runs))) + "</pre>"]
+
+    def add(fid: str, path: Path, caption: str) -> None:
+        report.figures.append(fid)
+        parts.append(_img(path, fid, caption))
+
+    def skip(fid: str, reason: str) -> None:
+        report.skipped[fid] = reason
+        parts.append(f'<p class="skip" id="{fid}">{html.escape(reason)}</p>')
+
+    for env in dict.fromkeys(r.env for r in runs):
+        mine = [r for r in runs if r.env == env]
+        e = _slug(env)
+        parts.append(f"<h2>{html.escape(env)}</h2>")
+        parts.append("<h3>Learning curves</h3>")
+        p = figures.curves(_mean_curves(mine), colour, out / f"learning-curves-{e}.png",
+                           f"test error per outcome space on {env}")
+        add(f"fig-curves-{e}", p, "Test error per outcome space against episodes: mean over seeds +- sem.")
+
+        parts.append("<h3>Strategy choice per task over time</h3>")
+        order = _space_order(mine)
+        shares, names = _choices(mine, "strategy", "?", order=order)
+        p = figures.choice_over_time(shares, names, colour, out / f"strategy-choice-{e}.png",
+                                     f"share of each strategy among the episodes of each task, {WINDOWS} windows, "
+                                     "seeds pooled", "strategy")
+        add(f"fig-strategy-{e}", p, "Strategy chosen per task over time (rows: algorithms, columns: tasks).")
+        shares, names = _choices(mine, "task", NO_TASK, by_task=False, order=order)
+        p = figures.choice_over_time(shares, names, colour, out / f"task-choice-{e}.png",
+                                     f"share of the episodes spent on each task, {WINDOWS} windows, seeds pooled",
+                                     "task")
+        add(f"fig-task-{e}", p, "Task chosen over time: the learner's curriculum.")
+
+        parts.append("<h3>Teacher choice per task over time</h3>")
+        shares, names = _choices(mine, "teacher", OWN, order=order)
+        if names == [OWN]:
+            skip(f"fig-teacher-{e}", "No episode asked a teacher in these runs (the teacher column is empty).")
+        else:
+            p = figures.choice_over_time(shares, names, colour, out / f"teacher-choice-{e}.png",
+                                         "share of each teacher among the episodes of each task", "teacher")
+            add(f"fig-teacher-{e}", p, "Teacher asked per task over time.")
+
+        parts.append("<h3>Test sequence length per task</h3>")
+        lengths = _sequence_lengths(mine)
+        if lengths:
+            p = figures.bars(lengths, colour, out / f"sequence-length-{e}.png",
+                             "length of the compound actions used on the test goals at the end (mean +- sem)",
+                             "primitives per test solution")
+            add(f"fig-seqlen-{e}", p, "Number of primitives the learner uses per task at the final test.")
+        else:
+            skip(f"fig-seqlen-{e}", "No run records test_sequence_length in summary.json.")
+
+        parts.append("<h3>Learned hierarchy</h3>")
+        graphs = _hierarchies(mine)
+        if graphs:
+            p = figures.hierarchy(graphs, colour, out / f"hierarchy-{e}.png",
+                                  "task -> spaces its procedures use; label and width: share of its procedures "
+                                  "(mean over seeds)")
+            add(f"fig-hierarchy-{e}", p, "The hierarchy learned: which spaces each task's procedures use.")
+        else:
+            skip(f"fig-hierarchy-{e}", "No run records a hierarchy in summary.json (no procedures in these algorithms).")
+
+        parts.append("<h3>The learner's test solutions</h3>")
+        shots = _snapshots(mine, out, goals_per_space, notify)
+        if not shots:
+            skip(f"fig-solutions-{e}", "No final checkpoint to restore a learner from.")
+        for label in dict.fromkeys(s[0] for s in shots):
+            these = [s for s in shots if s[0] == label]
+            parts.append(f'<h4 style="color:{colour[label]}">{html.escape(label)}, seed {these[0][1]}</h4>'
+                         '<div class="shots">')
+            for _, _, space, path, caption in these:
+                if path is None:
+                    parts.append(f'<p class="skip">{html.escape(caption)}</p>')
+                else:
+                    add(f"fig-solution-{e}-{_slug(label)}-{_slug(path.stem)}", path, caption)
+            parts.append("</div>")
+    page = ("<!doctype html><html><head><meta charset=\"utf-8\"><title>sgim report</title>"
+            f"<style>{_CSS}</style></head><body>" + "\n".join(parts) + "</body></html>\n")
+    write_text(report.index, page)
+    return report
