@@ -23,6 +23,7 @@ PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e
            "#7f7f7f"]
 """Algorithm colours, in the order of the labels (sorted names) of a report."""
 
+NEUTRAL = "#c7c7c7"
 CHOICE_PALETTE = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c",
                   "#ccb974", "#64b5cd"]
 
@@ -116,6 +117,7 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
     labels = list(shares)
     tasks = list(dict.fromkeys(t for per in shares.values() for t in per))
     cc = {c: CHOICE_PALETTE[i % len(CHOICE_PALETTE)] for i, c in enumerate(choices)}
+    cc.update({c: NEUTRAL for c in choices if c.startswith("(")})      # "(no teacher)", "(no task)": grey
     if len(tasks) == 1:
         rows, cols = _grid(len(labels), 3)
         fig = figure(figsize=(4.4 * cols, 2.6 * rows + 1.6))

@@ -29,12 +29,14 @@ def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
         ax.set_title(space)
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-    for ax in axes.flat[len(spaces):]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("episode")
+    from .figures import _bottom_labels
+
+    _bottom_labels(axes, len(spaces))
     for ax in axes[:, 0]:
-        ax.set_ylabel("test error (normalised distance)")
+        ax.set_ylabel("test error\n(normalised distance)")
     fig.suptitle(title + "\nline: mean over test goals, band: +- std", fontsize=10)
-    fig.tight_layout()
+    # fixed margins instead of tight_layout: as readable here, and a second less per run
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.9 / fig.get_figwidth(), right=0.98, bottom=0.5 / h, top=1 - 0.75 / h,
+                        wspace=0.25, hspace=0.3)
     return save_figure(fig, path)
