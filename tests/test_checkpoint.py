@@ -131,6 +131,9 @@ def test_every_structural_kind_round_trips():
     cyc: list = []
     cyc.append(cyc)
     root["cycle"] = cyc
+    x, y = np.ones(2), np.zeros(2)
+    root["packed"], root["x_after"] = [x, y, np.full(2, 7.0)], x          # a list of small arrays: one block
+    root["x_before"], root["unpacked"] = y, [np.ones(3), y]
     back = ck.decode(*ck.encode(root))
     assert back["tuple_keys"][("c", "d")][0] is back["tuple_keys"][("c", "d")][1]
     f = back["floats"]
@@ -146,6 +149,12 @@ def test_every_structural_kind_round_trips():
     assert back["path"] == Path("/tmp/x") and back["bytes"] == b"\x00\x01" and back["dtype"] == np.int16
     assert back["lo"] is back["region"].lo and isinstance(back["region"], Region)
     assert back["cycle"][0] is back["cycle"]
+    assert back["x_after"] is back["packed"][0] and back["packed"][1] is back["x_before"] is back["unpacked"][1]
+    assert [a.tolist() for a in back["packed"]] == [[1, 1], [0, 0], [7, 7]]
+    back["packed"][0][0] = 5.0
+    assert back["packed"][1][0] == 0.0                                        # independent arrays, not views
+    tree, _ = ck.encode(root)
+    assert "$arrays" in tree["$dict"]["packed"]
 
 
 @pytest.mark.parametrize("node", [

@@ -40,8 +40,9 @@ another format version with :class:`CheckpointVersionError`.
 Tree nodes: JSON scalars are themselves (a non-finite float is
 ``{"$float": "nan"}``); a JSON list is a list; every other node is an object
 with one ``$kind`` key: ``$tuple $set $frozenset $dict $items $np $dtype
-$bytes $path $array $pool $rng $bitgen $seedseq $enum $class $func $obj $hook
-$ref``.  Identity-bearing nodes (containers, objects, arrays, generators,
+$bytes $path $array $pool $arrays $rng $bitgen $seedseq $enum $class $func $obj
+$hook $ref`` (``$arrays``: a list of small arrays of one shape and dtype,
+stored as one block).  Identity-bearing nodes (containers, objects, arrays, generators,
 hooks) are numbered in depth-first pre-order, identically when saving and
 loading, and ``{"$ref": n}`` points back at node n.  Arrays that are views of
 one another are stored as independent copies.
@@ -51,6 +52,7 @@ from __future__ import annotations
 
 import base64
 import enum
+import functools
 import hashlib
 import importlib
 import importlib.util
@@ -75,6 +77,8 @@ POOL_MAX = 256
 _BITGENS = {c.__name__: c for c in (np.random.PCG64, np.random.PCG64DXSM, np.random.MT19937,
                                     np.random.Philox, np.random.SFC64)}
 _RESERVED = object()
+_PLAIN = {int, str, bool, type(None)}
+_CONTAINERS = {np.ndarray, list, dict, tuple}
 
 
 class CheckpointError(ValueError):
@@ -167,6 +171,7 @@ def _lookup(name: str, what: str):
     return obj
 
 
+@functools.cache
 def _slots(cls: type) -> list[str]:
     names: list[str] = []
     for c in cls.__mro__:
@@ -181,6 +186,7 @@ def _slots(cls: type) -> list[str]:
     return names
 
 
+@functools.cache
 def _transient(cls: type) -> tuple[str, ...]:
     return tuple(getattr(cls, "_checkpoint_transient", ()))
 
@@ -197,6 +203,40 @@ class _Encoder:
         self.arrays: dict[str, np.ndarray] = {}
         self.pools: dict[str, list[np.ndarray]] = {}
         self.pool_size: dict[str, int] = {}
+        self.pool_index: dict[str, int] = {}
+
+    def pooled(self, dt: str, flat: np.ndarray) -> tuple[int, int]:
+        """Append ``flat`` to the pool of dtype ``dt``: (pool number, offset)."""
+        if dt not in self.pools:
+            self.pools[dt], self.pool_size[dt], self.pool_index[dt] = [], 0, len(self.pools)
+        offset = self.pool_size[dt]
+        self.pools[dt].append(flat)
+        self.pool_size[dt] += flat.size
+        return self.pool_index[dt], offset
+
+    def number(self, x) -> None:
+        self.memo[id(x)] = len(self.keep)
+        self.keep.append(x)
+
+    def sequence(self, x: list, path: str):
+        """A list; fast paths for lists of plain scalars and of small arrays of one shape and dtype."""
+        if x:
+            kinds = {type(v) for v in x}
+            if kinds <= _PLAIN:
+                return list(x)
+            if kinds == {float}:
+                return [v if math.isfinite(v) else _float(v) for v in x]
+            if kinds == {np.ndarray} and len(x) > 1:
+                a0 = x[0]
+                if (a0.size <= POOL_MAX and a0.dtype.fields is None and not a0.dtype.hasobject
+                        and len({id(v) for v in x}) == len(x)
+                        and all(v.shape == a0.shape and v.dtype == a0.dtype and v.flags.writeable
+                                and v.flags.c_contiguous and id(v) not in self.memo for v in x)):
+                    for v in x:
+                        self.number(v)
+                    pool, offset = self.pooled(a0.dtype.str, np.stack(x).reshape(-1))
+                    return {"$arrays": [pool, offset, list(a0.shape), len(x)]}
+        return [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]
 
     def key(self, path: str) -> str:
         key = re.sub(r"[^A-Za-z0-9_.\-/]", "_", path).strip("/") or "root"
@@ -212,12 +252,7 @@ class _Encoder:
         fortran = a.ndim > 1 and a.flags.f_contiguous and not a.flags.c_contiguous
         data = np.ascontiguousarray(a)
         if a.size <= POOL_MAX and a.dtype.fields is None:
-            dt = a.dtype.str
-            if dt not in self.pools:
-                self.pools[dt], self.pool_size[dt] = [], 0
-            node["$pool"] = [list(self.pools).index(dt), self.pool_size[dt], list(a.shape)]
-            self.pools[dt].append(data.reshape(-1))
-            self.pool_size[dt] += a.size
+            node["$pool"] = [*self.pooled(a.dtype.str, data.reshape(-1)), list(a.shape)]
         else:
             key = self.key(path)
             self.arrays[key] = data
@@ -234,6 +269,8 @@ class _Encoder:
             return x
         if t is float:
             return _float(x)
+        if t in _CONTAINERS:
+            return self.identified(x, t, path)
         if isinstance(x, enum.Enum):
             if not _in_sgim(t.__module__):
                 raise CheckpointError(f"cannot checkpoint {path}: enum {_qualname(t)} is not an sgim class")
@@ -260,15 +297,18 @@ class _Encoder:
                 raise CheckpointError(f"cannot checkpoint {path}: {x.__qualname__} is not a module-level sgim function "
                                       "(a lambda or closure); give its class a hook")
             return {"$func": _qualname(x)}
+        return self.identified(x, t, path)
+
+    def identified(self, x, t: type, path: str):
+        """An identity-bearing node: a reference when seen before, else numbered and encoded."""
         k = id(x)
         if k in self.memo:
             return {"$ref": self.memo[k]}
-        self.memo[k] = len(self.keep)
-        self.keep.append(x)
+        self.number(x)
         if t is np.ndarray:
             return self.array(x, path)
         if t is list:
-            return [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]
+            return self.sequence(x, path)
         if t is tuple:
             return {"$tuple": [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]}
         if t is dict:
@@ -304,7 +344,7 @@ class _Encoder:
                               "(give it a hook in sgim.experiments.checkpoint or _checkpoint_transient)")
 
     def members(self) -> dict[str, np.ndarray]:
-        out = {f"__pool__/{i}": np.concatenate(parts) for i, parts in enumerate(self.pools.values())}
+        out = {f"__pool__/{self.pool_index[dt]}": np.concatenate(parts) for dt, parts in self.pools.items()}
         out.update(self.arrays)
         return out
 
@@ -334,13 +374,16 @@ class _Decoder:
         except KeyError:
             raise CorruptCheckpointError(f"missing array {key!r}") from None
 
+    def pool(self, i: int) -> np.ndarray:
+        if i not in self.pools:
+            self.pools[i] = self.member(f"__pool__/{i}")
+        return self.pools[i]
+
     def array(self, node: dict) -> np.ndarray:
         if "$pool" in node:
             i, offset, shape = node["$pool"]
-            if i not in self.pools:
-                self.pools[i] = self.member(f"__pool__/{i}")
             size = int(np.prod(shape, dtype=np.int64))
-            a = self.pools[i][offset: offset + size].reshape(shape).copy()
+            a = self.pool(i)[offset: offset + size].reshape(shape).copy()
         else:
             a = self.member(node["$array"])
         if node.get("F"):
@@ -385,6 +428,17 @@ class _Decoder:
             if obj is None or obj is _RESERVED:
                 raise CorruptCheckpointError(f"bad reference {v!r}")
             return obj
+        if kind == "$arrays":
+            i, offset, shape, count = v
+            out = []
+            self.new(out)
+            size = int(np.prod(shape, dtype=np.int64))
+            block = self.pool(i)[offset: offset + count * size].reshape([count, *shape])
+            for row in block:
+                a = row.copy()
+                self.new(a)
+                out.append(a)
+            return out
         if kind == "$dict":
             d: dict = {}
             self.new(d)
@@ -568,8 +622,8 @@ class Checkpoints:
             except CheckpointVersionError:
                 raise
             except CorruptCheckpointError as e:
-                notify(f"checkpoint {path} is corrupted ({str(e).removeprefix(str(path) + ': ')}); "
-                       "falling back to the previous one")
+                reason = str(e).removeprefix(f"{path}: ").splitlines()[0]
+                notify(f"checkpoint {path} is corrupted ({reason}); falling back to the previous one")
                 continue
             return root, meta, path
         return None
