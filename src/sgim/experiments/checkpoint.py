@@ -228,12 +228,14 @@ class _Encoder:
                 return [v if math.isfinite(v) else _float(v) for v in x]
             if kinds == {np.ndarray} and len(x) > 1:
                 a0 = x[0]
+                ids = [id(v) for v in x]
                 if (a0.size <= POOL_MAX and a0.dtype.fields is None and not a0.dtype.hasobject
-                        and len({id(v) for v in x}) == len(x)
-                        and all(v.shape == a0.shape and v.dtype == a0.dtype and v.flags.writeable
-                                and v.flags.c_contiguous and id(v) not in self.memo for v in x)):
-                    for v in x:
-                        self.number(v)
+                        and len({v.shape for v in x}) == 1 and len({v.dtype for v in x}) == 1
+                        and len(set(ids)) == len(x) and self.memo.keys().isdisjoint(ids)
+                        and all(v.flags.writeable and v.flags.c_contiguous for v in x)):
+                    base = len(self.keep)
+                    self.memo.update(zip(ids, range(base, base + len(x))))
+                    self.keep.extend(x)
                     pool, offset = self.pooled(a0.dtype.str, np.stack(x).reshape(-1))
                     return {"$arrays": [pool, offset, list(a0.shape), len(x)]}
         return [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]

@@ -86,7 +86,7 @@ def curves(series: dict[str, dict[str, tuple]], colour: dict[str, str], path: Pa
     fig.legend(handles, names, loc="upper center", ncol=ncol, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 1.0))
     fig.suptitle(f"{title}\nline: mean over seeds, band: +- standard error of the mean", fontsize=10, y=0.0,
                  va="bottom")
-    top = 1 - (0.25 + 0.22 * nrows) / fig.get_figheight()
+    top = 1 - (0.1 + 0.2 * nrows) / fig.get_figheight()
     fig.tight_layout(rect=(0, 0.45 / fig.get_figheight(), 1, top))
     return save_figure(fig, path)
 
@@ -208,40 +208,36 @@ def levels(edges: dict[str, dict[str, float]]) -> dict[str, int]:
     return level
 
 
+def layout(edges: dict[str, dict[str, float]], lv: dict[str, int]) -> dict[str, tuple[float, int]]:
+    """(x, level) of each node: the top level sorted by name, each lower level by the mean x of the
+    nodes that use it (fewer crossings)."""
+    pos: dict[str, tuple[float, int]] = {}
+    for level in sorted(set(lv.values()), reverse=True):
+        names = sorted(n for n, l in lv.items() if l == level)
+
+        def parents_x(n: str) -> float:
+            xs = [pos[t][0] for t, used in edges.items() if n in used and t in pos]
+            return sum(xs) / len(xs) if xs else 2.0
+
+        names.sort(key=lambda n: (parents_x(n), n))
+        for i, n in enumerate(names):
+            pos[n] = ((i + 1) / (len(names) + 1), level)
+    return pos
+
+
 def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, str], path: Path, title: str) -> Path:
     """``graphs[label][task][space] = share``: one panel per algorithm, nodes by level, arrows task -> space."""
     from matplotlib.patches import FancyArrowPatch
 
+    import textwrap
+
     labels = list(graphs)
-    fig = figure(figsize=(5.2 * len(labels), 4.8))
+    fig = figure(figsize=(max(7.0, 5.2 * len(labels)), 4.8))
     axes = fig.subplots(1, len(labels), squeeze=False)[0]
+    drawn = []
     for ax, label in zip(axes, labels):
-        edges = graphs[label]
-        lv = levels(edges)
-        by_level: dict[int, list[str]] = {}
-        for n, l in lv.items():
-            by_level.setdefault(l, []).append(n)
-        pos = {}
-        for l, names in by_level.items():
-            for i, n in enumerate(sorted(names)):
-                pos[n] = ((i + 1) / (len(names) + 1), l)
-        top = max(by_level) if by_level else 0
-        for task, used in edges.items():
-            for space, share in used.items():
-                if share <= 0 or space == task:
-                    continue
-                arrow = FancyArrowPatch(pos[task], pos[space], arrowstyle="-|>", mutation_scale=12,
-                                        lw=0.5 + 4 * share, color=colour[label], alpha=0.75,
-                                        shrinkA=16, shrinkB=16, connectionstyle="arc3,rad=0.08")
-                ax.add_patch(arrow)
-                t = 0.5 / max(1, lv[task] - lv[space])    # edges over several levels: label near the task
-                mx = pos[task][0] + t * (pos[space][0] - pos[task][0])
-                my = pos[task][1] + t * (pos[space][1] - pos[task][1])
-                ax.text(mx, my, f"{share:.0%}", fontsize=7, ha="center", va="center",
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
-        for n, (x, y) in pos.items():
-            ax.text(x, y, n, ha="center", va="center", fontsize=9,
-                    bbox=dict(boxstyle="round,pad=0.3", fc="#f2f2f2", ec="#555555"))
+        lv = levels(graphs[label])
+        top = max(lv.values()) if lv else 0
         ax.set_xlim(0, 1)
         ax.set_ylim(-0.5, top + 0.5)
         ax.set_yticks(range(top + 1), [f"level {i}" for i in range(top + 1)])
@@ -249,6 +245,27 @@ def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, 
         ax.set_title(label, color=colour[label])
         for side in ("top", "right", "bottom"):
             ax.spines[side].set_visible(False)
-    fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+        drawn.append((ax, label, lv))
+    fig.suptitle("\n".join(textwrap.wrap(title, int(14 * fig.get_figwidth()))), fontsize=10, y=0.0, va="bottom")
+    fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1))
+    for ax, label, lv in drawn:        # after the layout: labels sit on the drawn arcs (display coordinates)
+        edges = graphs[label]
+        pos = layout(edges, lv)
+        for task, used in edges.items():
+            for space, share in used.items():
+                if share <= 0 or space == task:
+                    continue
+                rad = 0.08 if lv[task] - lv[space] <= 1 else 0.3     # long edges bend away from short ones
+                ax.add_patch(FancyArrowPatch(pos[task], pos[space], arrowstyle="-|>", mutation_scale=12,
+                                             lw=0.5 + 4 * share, color=colour[label], alpha=0.75, shrinkA=16,
+                                             shrinkB=16, connectionstyle=f"arc3,rad={rad}"))
+                (x0, y0), (x1, y1) = ax.transData.transform([pos[task], pos[space]])
+                # midpoint of matplotlib's arc3 Bezier: chord midpoint + rad / 2 * (dy, -dx)
+                mid = ((x0 + x1) / 2 + rad / 2 * (y1 - y0), (y0 + y1) / 2 - rad / 2 * (x1 - x0))
+                mx, my = ax.transData.inverted().transform(mid)
+                ax.text(mx, my, f"{share:.0%}", fontsize=7, ha="center", va="center",
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+        for n, (x, y) in pos.items():
+            ax.text(x, y, n, ha="center", va="center", fontsize=9,
+                    bbox=dict(boxstyle="round,pad=0.3", fc="#f2f2f2", ec="#555555"))
     return save_figure(fig, path)

@@ -231,6 +231,7 @@ def build_report(root: str | Path, out: str | Path | None = None, goals_per_spac
                                      f"share of each strategy among the episodes of each task, {WINDOWS} windows, "
                                      "seeds pooled", "strategy")
         add(f"fig-strategy-{e}", p, "Strategy chosen per task over time (rows: algorithms, columns: tasks).")
+        parts.append("<h3>Task choice over time</h3>")
         shares, names = _choices(mine, "task", NO_TASK, by_task=False, order=order)
         p = figures.choice_over_time(shares, names, colour, out / f"task-choice-{e}.png",
                                      f"share of the episodes spent on each task, {WINDOWS} windows, seeds pooled",
