@@ -19,7 +19,7 @@ envs = ["arm-pen-joysticks"]
 algorithms = ["random", "sagg-riac"]
 seeds = [0, 1]
 episodes = 60
-eval_every = 30
+eval_every = 60
 checkpoint_every = 20
 out = "runs"
 """

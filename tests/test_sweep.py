@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from sgim.cli import app
-from sgim.experiments.sweep import SweepError, load_sweep
+from sgim.experiments.sweep import load_sweep
 
 ENV = "arm-pen-joysticks"
 OUTPUTS = ("episodes.parquet", "metrics.parquet")

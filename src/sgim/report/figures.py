@@ -57,6 +57,14 @@ def _bottom_labels(axes, n: int) -> None:
             ax.set_xlabel("episode")
 
 
+def _margins(fig, left: float, right: float, bottom: float, top: float, wspace: float = 0.25,
+             hspace: float = 0.3) -> None:
+    """Fixed margins in inches (tight_layout costs about a second per figure)."""
+    w, h = fig.get_figwidth(), fig.get_figheight()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        wspace=wspace, hspace=hspace)
+
+
 def _grid(n: int, cols: int = 3):
     cols = max(1, min(cols, n))
     return int(np.ceil(n / cols)), cols
@@ -86,8 +94,7 @@ def curves(series: dict[str, dict[str, tuple]], colour: dict[str, str], path: Pa
     fig.legend(handles, names, loc="upper center", ncol=ncol, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 1.0))
     fig.suptitle(f"{title}\nline: mean over seeds, band: +- standard error of the mean", fontsize=10, y=0.0,
                  va="bottom")
-    top = 1 - (0.1 + 0.2 * nrows) / fig.get_figheight()
-    fig.tight_layout(rect=(0, 0.45 / fig.get_figheight(), 1, top))
+    _margins(fig, 0.95, 0.15, 1.0, 0.45 + 0.2 * nrows, wspace=0.22, hspace=0.35)
     return save_figure(fig, path)
 
 
@@ -129,9 +136,8 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
         for ax in axes[:, 0]:
             ax.set_ylabel(f"share of {tasks[0]}")
         lines = _choice_legend(fig, choices, cc, what)
-        h = fig.get_figheight()
         fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-        fig.tight_layout(rect=(0, 0.35 / h, 1, 1 - (0.45 + 0.22 * lines) / h))
+        _margins(fig, 0.8, 0.15, 0.9, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.35)
         return save_figure(fig, path)
     margin = 1.5
     fig = figure(figsize=(2.5 * len(tasks) + margin, 2.0 * len(labels) + 1.3))
@@ -153,8 +159,7 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
                 ax.set_xlabel("episode")
     lines = _choice_legend(fig, choices, cc, what)
     fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    h = fig.get_figheight()
-    fig.tight_layout(rect=(margin / fig.get_figwidth(), 0.4 / h, 1, 1 - (0.45 + 0.22 * lines) / h))
+    _margins(fig, margin + 0.55, 0.15, 0.85, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.12)
     for r, label in enumerate(labels):
         box = axes[r, 0].get_position()
         fig.text(0.008, (box.y0 + box.y1) / 2, _wrap(label), ha="left", va="center", fontsize=9,
@@ -186,8 +191,7 @@ def bars(values: dict[str, dict[str, list[float]]], colour: dict[str, str], path
     lines = int(np.ceil(len(labels) / ncol))
     fig.legend(fontsize=9, frameon=False, loc="upper center", ncol=ncol)
     fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    h = fig.get_figheight()
-    fig.tight_layout(rect=(0, 0.3 / h, 1, 1 - (0.15 + 0.22 * lines) / h))
+    _margins(fig, 0.75, 0.15, 0.95, 0.2 + 0.22 * lines)
     return save_figure(fig, path)
 
 
