@@ -1,4 +1,5 @@
-"""The ``sgim`` command line: run experiments, list environments, algorithms and parameters.
+"""The ``sgim`` command line: run and resume experiments, sweeps (local or on a Dask cluster), results and
+reports; list environments, algorithms and parameters.
 
 Bad input gets one line on stderr naming the problem and exit code 2.
 """

@@ -86,6 +86,15 @@ def is_finished(out: Path) -> bool:
     return (Path(out) / "summary.json").is_file()
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sgim")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def _stderr(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
 
@@ -167,7 +176,7 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
     goals = load(env)
     points = eval_points(episodes, eval_every)
     timings = state["timings"]
-    meta = {"env": env, "algorithm": algo, "seed": int(seed)}
+    meta = {"env": env, "algorithm": algo, "seed": int(seed), "sgim": _version()}
     t0 = time.perf_counter()
     wall0 = timings["wall"]
     while True:

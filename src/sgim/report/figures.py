@@ -57,7 +57,7 @@ def _bottom_labels(axes, n: int) -> None:
             ax.set_xlabel("episode")
 
 
-def _margins(fig, left: float, right: float, bottom: float, top: float, wspace: float = 0.25,
+def margins(fig, left: float, right: float, bottom: float, top: float, wspace: float = 0.25,
              hspace: float = 0.3) -> None:
     """Fixed margins in inches (tight_layout costs about a second per figure)."""
     w, h = fig.get_figwidth(), fig.get_figheight()
@@ -70,31 +70,42 @@ def _grid(n: int, cols: int = 3):
     return int(np.ceil(n / cols)), cols
 
 
-def curves(series: dict[str, dict[str, tuple]], colour: dict[str, str], path: Path, title: str) -> Path:
-    """``series[space][label] = (episodes, mean, sem, n_seeds)``: one panel per space."""
-    spaces = list(series)
-    rows, cols = _grid(len(spaces))
-    fig = figure(figsize=(4.3 * cols, 3.2 * rows + 0.6))
-    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
+def space_panels(n: int, width: float = 4.3, height: float = 3.2, extra: float = 0.0):
+    """A figure with one panel per outcome space (3 columns), episodes shared on x: (fig, axes)."""
+    rows, cols = _grid(n)
+    fig = figure(figsize=(width * cols, height * rows + extra))
+    return fig, fig.subplots(rows, cols, squeeze=False, sharex=True)
+
+
+def style_space_panels(axes, spaces: list[str]) -> None:
+    """Titles, error axis from 0, grid, episode and test error labels on the outer panels."""
     for ax, space in zip(axes.flat, spaces):
-        for label, (ep, mean, sem, n) in series[space].items():
-            c = colour[label]
-            ax.plot(ep, mean, "-", color=c, lw=1.8, label=f"{label} ({n} seed{'s' if n > 1 else ''})")
-            band = np.nan_to_num(sem)
-            ax.fill_between(ep, np.maximum(mean - band, 0), mean + band, color=c, alpha=0.2, lw=0)
         ax.set_title(space)
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
     _bottom_labels(axes, len(spaces))
     for ax in axes[:, 0]:
         ax.set_ylabel("test error\n(normalised distance)")
+
+
+def curves(series: dict[str, dict[str, tuple]], colour: dict[str, str], path: Path, title: str) -> Path:
+    """``series[space][label] = (episodes, mean, sem, n_seeds)``: one panel per space."""
+    spaces = list(series)
+    fig, axes = space_panels(len(spaces), extra=0.6)
+    for ax, space in zip(axes.flat, spaces):
+        for label, (ep, mean, sem, n) in series[space].items():
+            c = colour[label]
+            ax.plot(ep, mean, "-", color=c, lw=1.8, label=f"{label} ({n} seed{'s' if n > 1 else ''})")
+            band = np.nan_to_num(sem)
+            ax.fill_between(ep, np.maximum(mean - band, 0), mean + band, color=c, alpha=0.2, lw=0)
+    style_space_panels(axes, spaces)
     handles, names = axes.flat[0].get_legend_handles_labels()
     ncol = _ncol(names)
     nrows = int(np.ceil(len(names) / ncol))
     fig.legend(handles, names, loc="upper center", ncol=ncol, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 1.0))
     fig.suptitle(f"{title}\nline: mean over seeds, band: +- standard error of the mean", fontsize=10, y=0.0,
                  va="bottom")
-    _margins(fig, 0.95, 0.15, 1.0, 0.45 + 0.2 * nrows, wspace=0.22, hspace=0.35)
+    margins(fig, 0.95, 0.15, 1.0, 0.45 + 0.2 * nrows, wspace=0.22, hspace=0.35)
     return save_figure(fig, path)
 
 
@@ -137,7 +148,7 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
             ax.set_ylabel(f"share of {tasks[0]}")
         lines = _choice_legend(fig, choices, cc, what)
         fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-        _margins(fig, 0.8, 0.15, 0.9, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.35)
+        margins(fig, 0.8, 0.15, 0.9, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.35)
         return save_figure(fig, path)
     margin = 1.5
     fig = figure(figsize=(2.5 * len(tasks) + margin, 2.0 * len(labels) + 1.3))
@@ -159,7 +170,7 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
                 ax.set_xlabel("episode")
     lines = _choice_legend(fig, choices, cc, what)
     fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    _margins(fig, margin + 0.55, 0.15, 0.85, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.12)
+    margins(fig, margin + 0.55, 0.15, 0.85, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.12)
     for r, label in enumerate(labels):
         box = axes[r, 0].get_position()
         fig.text(0.008, (box.y0 + box.y1) / 2, _wrap(label), ha="left", va="center", fontsize=9,
@@ -191,7 +202,7 @@ def bars(values: dict[str, dict[str, list[float]]], colour: dict[str, str], path
     lines = int(np.ceil(len(labels) / ncol))
     fig.legend(fontsize=9, frameon=False, loc="upper center", ncol=ncol)
     fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    _margins(fig, 0.75, 0.15, 0.95, 0.2 + 0.22 * lines)
+    margins(fig, 0.75, 0.15, 0.95, 0.2 + 0.22 * lines)
     return save_figure(fig, path)
 
 
