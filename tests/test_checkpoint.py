@@ -293,6 +293,11 @@ def test_resume_refusals(reference, tmp_path):
     other = [x if x != "300" else "400" for x in map(str, base)]
     r = sgim_here(*other, "--out", reference, "--resume")
     assert r.exit_code == 2 and "was made with episodes = 300, not 400" in r.stderr
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    r = sgim_here(*base, "--out", tmp_path / "other", "--resume")
+    assert r.exit_code == 2 and "is not a run folder" in r.stderr
+    assert [p.name for p in (tmp_path / "other").iterdir()] == ["notes.txt"]
     out = _unfinished_copy(reference, tmp_path / "future")
     for p in (out / "checkpoints").iterdir():
         _rewrite(p, p, version=2)

@@ -156,6 +156,8 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         start = checkpoints.latest(notify)
         if start is None and checkpoints.files():
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
+    elif resume and out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise RunFolderError(f"{out} is not a run folder (no config.toml); nothing was changed")
     else:
         check_out(out)
 
