@@ -56,13 +56,18 @@ def assert_same_learner(a, b):
     assert ca.keys() == cb.keys()
     for k in ca:
         assert np.array_equal(ca[k], cb[k], equal_nan=True), k
-    ta, aa = ck.encode(a.interest)
-    tb, ab = ck.encode(b.interest)
-    assert ta == tb and aa.keys() == ab.keys()
-    assert all(np.array_equal(aa[k], ab[k], equal_nan=True) for k in aa)
+    assert_same_structure(a.interest, b.interest)
     for name in ("rng_select", "rng_explore"):
         assert getattr(a, name).bit_generator.state == getattr(b, name).bit_generator.state
-    assert a.env.get_state() == b.env.get_state()
+    assert_same_structure(a.env.get_state(), b.env.get_state())
+
+
+def assert_same_structure(x, y):
+    """Equal object graphs: the same checkpoint tree and the same arrays."""
+    tx, ax = ck.encode(x)
+    ty, ay = ck.encode(y)
+    assert tx == ty and ax.keys() == ay.keys()
+    assert all(np.array_equal(ax[k], ay[k], equal_nan=True) for k in ax)
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +90,18 @@ def test_round_trip_continues_exactly(saved):
     goals = np.random.default_rng(0).random((20, 2))
     assert np.array_equal(straight.memory.best_means("pen", goals, 8, 1.2)[0],
                           restored.memory.best_means("pen", goals, 8, 1.2)[0])
+
+
+@pytest.mark.parametrize("algo, env", [(a, ENV) for a in ("random", "sgim-acts", "im-pb", "sgim-pb")]
+                         + [("im-pb", "arm-sounds"), ("im-pb", "mobile-push")])
+def test_every_algorithm_and_environment_round_trips(algo, env):
+    """The generic serializer covers every learner the algorithms build (teachers, procedures, physics worlds)."""
+    few = ("hand", "pen", "joystick", "drawing", "character") if algo in ("sgim-acts", "sgim-pb") else ()
+    overrides = {f"teacher.{n}_teacher.demos": 10 for n in few}
+    straight = make_learner(algo, env, seed=2, overrides=overrides).run(50)
+    restored = ck.decode(*ck.encode(make_learner(algo, env, seed=2, overrides=overrides).run(30)))
+    restored.run(20)
+    assert_same_learner(straight, restored)
 
 
 def test_round_trip_in_a_fresh_process(saved, tmp_path):

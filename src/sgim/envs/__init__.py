@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from .arm_pen_joysticks import ArmPenJoysticks
+from .arm_sounds import ArmSounds
 from .base import Environment, Observation
+from .mobile_push import MobilePush
 
 ENVIRONMENTS: dict[str, type[Environment]] = {
     ArmPenJoysticks.name: ArmPenJoysticks,
+    ArmSounds.name: ArmSounds,
+    MobilePush.name: MobilePush,
 }
 
 

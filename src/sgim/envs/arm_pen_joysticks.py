@@ -51,10 +51,11 @@ from pathlib import Path
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
-from .base import Environment, Observation
-from .kinematics import PlanarArm, first_contact, segment_distances
+from .base import Environment, Observation, outcome_changed
+from .kinematics import PlanarArm, grab, uniform_disc
 
 _SPACES = ("hand", "pen", "drawing", "joystick1", "joystick2", "character")
+_MUST_ENTER = (False, True, True)   # pen, joystick 1, joystick 2: a released knob is only re-grabbed after leaving it
 
 
 class ArmPenJoysticks(Environment):
@@ -128,20 +129,17 @@ class ArmPenJoysticks(Environment):
         for a in actions:
             self._primitive(a, trace)
         outcomes = self._outcomes()
-        changed = {k: _differs(outcomes[k], self._rest[k]) for k in _SPACES}
+        changed = {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}
         return Observation(outcomes, changed, trace)
 
     def observe(self) -> Observation:
         outcomes = self._outcomes()
-        return Observation(outcomes, {k: _differs(outcomes[k], self._rest[k]) for k in _SPACES})
+        return Observation(outcomes, {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES})
 
     # ------------------------------------------------------------ scripted solver
     def primitive_to(self, via, end) -> np.ndarray:
         """The primitive whose via and end postures put the hand at ``via`` then ``end`` (analytic IK)."""
-        a_via, a_end = self.arm.inverse(via), self.arm.inverse(end)
-        if a_via is None or a_end is None:
-            raise ValueError(f"out of the arm's reach: {via} or {end}")
-        return np.concatenate([a_via, a_end])
+        return self.arm.primitive_to(via, end)
 
     def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
         """Scripted compound action for a random target of ``space``:
@@ -154,13 +152,6 @@ class ArmPenJoysticks(Environment):
         x0, y0, x1, y1 = self.paper
         R = self.joystick_range
 
-        def disc(radius, reachable=False):
-            while True:
-                r, t = radius * np.sqrt(rng.random()), 2 * np.pi * rng.random()
-                p = np.array([r * np.cos(t), r * np.sin(t)])
-                if not reachable or self.arm.inverse(p) is not None:
-                    return p
-
         def on_paper():
             return np.array([x0, y0]) + rng.random(2) * np.array([x1 - x0, y1 - y0])
 
@@ -169,19 +160,45 @@ class ArmPenJoysticks(Environment):
             return self.primitive_to(start, start + R * np.asarray(tilt))
 
         if space == "hand":
-            target = disc(1.0, reachable=True)
+            target = self.arm.sample_reachable(rng)
             return np.concatenate([self.arm.posture_of(self.q), self.arm.inverse(target)])[None]
         if space == "pen":
-            return self.primitive_to(self.pen0, disc(1.0, reachable=True))[None]
+            return self.primitive_to(self.pen0, self.arm.sample_reachable(rng))[None]
         if space == "drawing":
             a, b = on_paper(), on_paper()
             return np.array([self.primitive_to(self.pen0, a), self.primitive_to(0.5 * (a + b), b)])
         if space in ("joystick1", "joystick2"):
-            return knob(int(space[-1]) - 1, disc(1.0))[None]
+            return knob(int(space[-1]) - 1, uniform_disc(rng))[None]
         if space == "character":
             x, y = rng.uniform(-1, 1, 2)
             return np.array([knob(0, [x, 0.0]), knob(1, [0.0, y])])
         raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(_SPACES)}")
+
+    def demonstrate_procedure(self, space: str, rng: np.random.Generator):
+        """drawing from a to b: (pen at a, pen at b); character at (x, y): (joystick 1 at (x, 0), joystick 2 at (0, y))."""
+        from ..procedures import Procedure
+
+        if space == "drawing":
+            actions = self.demonstrate("drawing", rng)
+            a, b = self.arm.hand(self.arm.joints(actions[0, 3:])), self.arm.hand(self.arm.joints(actions[1, 3:]))
+            return Procedure(("pen", "pen"), (a, b)), actions
+        if space == "character":
+            actions = self.demonstrate("character", rng)
+            tilt = [(self.arm.hand(self.arm.joints(actions[j, 3:])) - self.bases[j]) / self.joystick_range
+                    for j in range(2)]
+            return Procedure(("joystick1", "joystick2"), (tilt[0], tilt[1])), actions
+        return super().demonstrate_procedure(space, rng)
+
+    def default_teachers(self) -> dict[str, dict]:
+        """Action teachers for the simple tasks, procedure teachers for drawing and character (5x the cost of
+        autonomous exploration, 200 demonstrations per space)."""
+        return {
+            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
+            "pen_teacher": {"spaces": ["pen"], "kind": "action", "demos": 200, "cost": 5.0},
+            "joystick_teacher": {"spaces": ["joystick1", "joystick2"], "kind": "action", "demos": 200, "cost": 5.0},
+            "drawing_teacher": {"spaces": ["drawing"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "character_teacher": {"spaces": ["character"], "kind": "procedure", "demos": 200, "cost": 5.0},
+        }
 
     # ---------------------------------------------------------------- internals
     def _primitive(self, a: np.ndarray, trace: dict) -> None:
@@ -189,16 +206,8 @@ class ArmPenJoysticks(Environment):
         qpath = self.arm.joint_path(self.q, q_via, q_end)
         hand = self.arm.hand(qpath)
         objects = np.vstack([self.pen[None], self.knobs])
-        dist = segment_distances(hand, objects)
-        start = np.linalg.norm(objects - hand[0], axis=1)
-        contacts = [first_contact(dist[i], self.grab_radius, start[i], must_enter=i > 0) for i in range(3)]
-        held, k = -1, len(hand)
-        for i, c in enumerate(contacts):
-            if 0 <= c < k:
-                held, k = i, c
+        held, path = grab(hand, objects, self.grab_radius, _MUST_ENTER)
         if held >= 0:
-            # the object's path: where it lay, then the hand's samples after the grabbing segment
-            path = np.vstack([objects[held], hand[k + 1:]])
             if held == 0:
                 self.pen = path[-1].copy()
                 self._draw(path, trace)
@@ -212,7 +221,7 @@ class ArmPenJoysticks(Environment):
         if trace:
             trace["hand"].append(hand)
             trace["arm"].append(self.arm.points(qpath[[0, len(qpath) // 2, -1]]))
-            trace["held"].append((held, path if held >= 0 else None))
+            trace["held"].append((held, path))
 
     def _draw(self, path: np.ndarray, trace: dict) -> None:
         x0, y0, x1, y1 = self.paper
@@ -245,10 +254,3 @@ class ArmPenJoysticks(Environment):
         obs = self.execute(actions, record=True)
         return render_arm_episode(self, obs, Path(path), title)
 
-
-def _differs(value: np.ndarray, rest: np.ndarray) -> bool:
-    if np.isnan(value).any():
-        return False
-    if np.isnan(rest).any():
-        return True
-    return bool(np.max(np.abs(value - rest)) > 1e-9)

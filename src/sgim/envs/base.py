@@ -19,7 +19,9 @@ and implements
   observe every outcome space.  Invalid actions raise ``ValueError`` before
   anything moves.
 * ``observe() -> Observation``: the outcomes of the current state without acting.
-* ``render(actions, path)``: reset, execute and draw the episode to a PNG.
+* ``render(actions, path)``: reset, execute and draw the episode to a PNG;
+  ``render_sound(actions, path)`` likewise to a WAV, for an environment that
+  makes sounds (the others raise ``NotImplementedError``).
 * ``get_state() / set_state(state)``: what a checkpoint needs to continue
   identically (JSON-able values and numpy arrays).
 
@@ -55,6 +57,18 @@ class Observation:
     trace: dict = field(default_factory=dict)
 
 
+def outcome_changed(value: np.ndarray, rest: np.ndarray) -> bool:
+    """``changed`` of an outcome: it has a value (no NaN) that differs from its value at reset by more than 1e-9
+    (any value differs from a NaN at reset).  Plain Python: outcomes are a few numbers, checked every episode."""
+    changed = False
+    for x, y in zip(np.ravel(value).tolist(), np.ravel(rest).tolist()):
+        if x != x:
+            return False
+        if not abs(x - y) <= 1e-9:
+            changed = True
+    return changed
+
+
 class Environment(ABC):
     """Base class of every sgim environment (see the module docstring for the contract)."""
 
@@ -84,9 +98,24 @@ class Environment(ABC):
         environment's own solver: used for test goals and teachers)."""
         raise NotImplementedError(f"{type(self).__name__} has no scripted solver")
 
+    def demonstrate_procedure(self, space: str, rng: np.random.Generator):
+        """A scripted decomposition of a random reachable goal of ``space``: ``(Procedure, actions)``, the
+        subgoals and the compound action that realises them (for procedure teachers).  ValueError for a
+        space the environment does not decompose."""
+        raise ValueError(f"{type(self).__name__} has no scripted procedure for {space!r}")
+
+    def default_teachers(self) -> dict[str, dict]:
+        """The teachers of this environment: {name: {"spaces": [...], "kind": "action" | "procedure",
+        "demos": int, "cost": float}} (see :mod:`sgim.teachers`)."""
+        return {}
+
     def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
         """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
         raise NotImplementedError(f"{type(self).__name__} does not render")
+
+    def render_sound(self, actions: np.ndarray, path: str | Path) -> Path:
+        """Reset, execute ``actions`` and write the sounds the episode made to the WAV ``path``."""
+        raise NotImplementedError(f"{type(self).__name__} makes no sound")
 
     def get_state(self) -> dict:
         """Everything needed to continue identically after a checkpoint: JSON-able values and numpy arrays.

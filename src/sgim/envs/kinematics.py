@@ -91,20 +91,44 @@ class PlanarArm:
                     return a
         return None
 
+    def sample_reachable(self, rng: np.random.Generator) -> np.ndarray:
+        """A hand target uniform in the reach disc (radius sum(lengths) around the base) that IK solves."""
+        while True:
+            p = self.base + uniform_disc(rng, float(self.lengths.sum()))
+            if self.inverse(p) is not None:
+                return p
+
+    def primitive_to(self, via, end) -> np.ndarray:
+        """The primitive ``(a_via, a_end)`` whose via and end postures put the hand at ``via`` then ``end`` (IK)."""
+        a_via, a_end = self.inverse(via), self.inverse(end)
+        if a_via is None or a_end is None:
+            raise ValueError(f"out of the arm's reach: {via} or {end}")
+        return np.concatenate([a_via, a_end])
+
+
+def uniform_disc(rng: np.random.Generator, radius: float = 1.0) -> np.ndarray:
+    """A point uniform in the disc of ``radius`` around 0: r = radius sqrt(U_1), angle = 2 pi U_2."""
+    r, t = radius * np.sqrt(rng.random()), 2 * np.pi * rng.random()
+    return np.array([r * np.cos(t), r * np.sin(t)])
+
 
 def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance from each point to each segment of a polyline: (len(points), len(path) - 1).
+    """Distance from each point to each segment of a planar polyline: (len(points), len(path) - 1).
 
     For the segment P_k P_{k+1} and a point o, the closest point is
     ``P_k + t d`` with ``d = P_{k+1} - P_k`` and ``t = clip((o - P_k).d / |d|^2, 0, 1)``.
+    (Written out in x and y: this runs for every primitive.)
     """
+    path, points = np.asarray(path, dtype=float), np.asarray(points, dtype=float)
+    if path.shape[-1] != 2 or points.shape[-1] != 2:
+        raise ValueError(f"segment_distances is planar: got path {path.shape} and points {points.shape}")
     p0 = path[:-1]
-    d = path[1:] - p0
-    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    rel = points[:, None, :] - p0[None, :, :]
-    t = np.clip(np.einsum("okj,kj->ok", rel, d) / dd, 0.0, 1.0)
-    closest = p0[None] + t[..., None] * d[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1)
+    dx, dy = path[1:, 0] - p0[:, 0], path[1:, 1] - p0[:, 1]
+    dd = np.maximum(dx * dx + dy * dy, 1e-300)
+    rx, ry = points[:, :1] - p0[:, 0], points[:, 1:] - p0[:, 1]
+    t = np.clip((rx * dx + ry * dy) / dd, 0.0, 1.0)
+    cx, cy = rx - t * dx, ry - t * dy
+    return np.sqrt(cx * cx + cy * cy)
 
 
 def first_contact(dist: np.ndarray, radius: float, start_dist: float, must_enter: bool) -> int:
@@ -121,3 +145,23 @@ def first_contact(dist: np.ndarray, radius: float, start_dist: float, must_enter
         near[: left[0] + 1] = False
     hits = np.flatnonzero(near)
     return int(hits[0]) if hits.size else -1
+
+
+def grab(hand: np.ndarray, objects: np.ndarray, radius: float, must_enter) -> tuple[int, np.ndarray | None]:
+    """The object a hand path grabs and the path it is carried along: ``(i, path)``, or ``(-1, None)``.
+
+    The hand grabs the object of earliest :func:`first_contact` (one object at
+    a time; ``must_enter[i]`` is that object's re-grab rule).  Grabbed on the
+    segment k, the object's path is where it lay, then the hand samples after
+    k: ``[o_i, hand[k + 1], ..., hand[-1]]``; it is released at the end.
+    """
+    dist = segment_distances(hand, objects)
+    start = np.linalg.norm(objects - hand[0], axis=1)
+    held, k = -1, len(hand)
+    for i in range(len(objects)):
+        c = first_contact(dist[i], radius, start[i], bool(must_enter[i]))
+        if 0 <= c < k:
+            held, k = i, c
+    if held < 0:
+        return -1, None
+    return held, np.vstack([objects[held], hand[k + 1:]])

@@ -4,12 +4,17 @@
     OUT/checkpoints/         ckpt-<episode>.npz: the whole state every checkpoint_every episodes and at the
                              end, the last two kept (see :mod:`sgim.experiments.checkpoint`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
-                             reached (outcome in the goal's space, null if none), n_primitives, competence
-    OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std, error_raw,
-                             n_primitives (mean length of the compound actions used on the test goals)
-    OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test_sequence_length;
-                             written last: its presence marks a finished run
+                             reached (outcome in the goal's space, null if none), n_primitives,
+                             competence, procedure (subgoal spaces) and subgoals (null if none)
+    OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std,
+                             error_raw, n_primitives, procedure_share
+    OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test sequence
+                             length, strategy shares, learned hierarchy, teacher shares and
+                             demonstrations requested; written last: its presence marks a finished run
     OUT/learning_curves.png  test error per space against episodes
+    OUT/strategies.png       share of each strategy per task over the run
+    OUT/hierarchy.png        the learned hierarchy (when the algorithm uses procedures)
+    OUT/teachers.png         share of each teacher per task over the run (when there are teachers)
 
 An existing non-empty OUT is never overwritten.  With ``resume=True`` a run
 folder continues from its newest good checkpoint (a corrupted one is reported
@@ -32,10 +37,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..algorithms import algorithm, make_env_from, resolve_config
+from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
 from ..config import ConfigError, to_toml
 from ..envs import env_class
 from ..evaluation import evaluate, load
+from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from .checkpoint import CheckpointError, Checkpoints
 from .files import atomic_path, write_json, write_text
@@ -167,9 +173,9 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         if not isinstance(learner, Learner) or not 0 < learner.episode <= episodes:
             raise CheckpointError(f"{start[2]} does not hold a learner of this run")
     else:
-        learner = Learner(make_env_from(env, config), algorithm(algo).strategies(config), config, seed)
+        learner = build_learner(algo, make_env_from(env, config), config, seed)
         eval_env = make_env_from(env, config)
-        state = {"rows": [], "next_eval": 0, "timings": {"wall": 0.0, "eval": 0.0, "checkpoint": 0.0}}
+        state = {"rows": [], "next_eval": 0, "pairs": {}, "timings": {"wall": 0.0, "eval": 0.0, "checkpoint": 0.0}}
         out.mkdir(parents=True, exist_ok=True)
         given = {k: config[k] for k in (overrides or {})}
         write_text(out / "config.toml", to_toml({"run": run_table, "overrides": given, "parameters": config}))
@@ -184,8 +190,11 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
     while True:
         if state["next_eval"] < len(points) and learner.episode == points[state["next_eval"]]:
             te = time.perf_counter()
-            for space, s in evaluate(learner, goals, eval_env).items():
-                state["rows"].append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives])
+            scores = evaluate(learner, goals, eval_env)
+            for space, s in scores.items():
+                state["rows"].append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
+                                      s.procedure_share])
+            state["pairs"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
             state["next_eval"] += 1
             timings["eval"] += time.perf_counter() - te
         done = learner.episode == episodes
@@ -207,7 +216,7 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
 
 
 def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) -> RunResult:
-    """episodes.parquet, metrics.parquet, learning_curves.png, then summary.json (the end marker)."""
+    """episodes.parquet, metrics.parquet, the run's figures, then summary.json (the end marker)."""
     rows = state["rows"]
     metrics = pa.table({
         "episode": pa.array([r[0] for r in rows], pa.int64()),
@@ -216,6 +225,7 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
         "error_std": pa.array([r[3] for r in rows], pa.float64()),
         "error_raw": pa.array([r[4] for r in rows], pa.float64()),
         "n_primitives": pa.array([r[5] for r in rows], pa.float64()),
+        "procedure_share": pa.array([r[6] for r in rows], pa.float64()),
     })
     write_parquet(out / "episodes.parquet", episodes_table(learner))
     write_parquet(out / "metrics.parquet", metrics)
@@ -233,11 +243,25 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
         "final_error": {r[1]: r[2] for r in last},
         "final_error_raw": {r[1]: r[4] for r in last},
         "test_sequence_length": {r[1]: r[5] for r in last},
+        "test_procedure_share": {r[1]: r[6] for r in last},
+        "strategy_share": strategy_share(learner.memory),
     }
-    from ..report.plots import learning_curves
+    if learner.memory.teacher_names:
+        summary["teacher_share"] = teacher_share(learner.memory)
+        summary["demonstrations_requested"] = int((learner.memory.teacher[: learner.memory.n] >= 0).sum())
+    uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
+    if uses_procedures:
+        summary["hierarchy"] = state["pairs"]
+    from ..report.plots import hierarchy_graph, learning_curves, strategy_shares, teacher_shares
 
     algo, env, seed = run_table["algorithm"], run_table["env"], run_table["seed"]
-    learning_curves(metrics, out / "learning_curves.png", title=f"{algo} on {env}, seed {seed}")
+    title = f"{algo} on {env}, seed {seed}"
+    learning_curves(metrics, out / "learning_curves.png", title=title)
+    strategy_shares(learner.memory, out / "strategies.png", title=title)
+    if learner.memory.teacher_names:
+        teacher_shares(learner.memory, out / "teachers.png", title=title)
+    if uses_procedures:
+        hierarchy_graph(summary["hierarchy"], list(learner.env.outcome_spaces), out / "hierarchy.png", title=title)
     write_json(out / "summary.json", summary)
     return RunResult(out, summary, metrics)
 
@@ -275,6 +299,8 @@ def episodes_table(learner: Learner) -> pa.Table:
     teacher_col = pa.DictionaryArray.from_arrays(pa.array(np.maximum(teacher, 0), mask=teacher < 0),
                                                  pa.array(m.teacher_names or [""], pa.string()))
     comp = m.competence[:n]
+    codes = m.procedure_spaces[:n]
+    has_proc = codes[:, 0] >= 0
     return pa.table({
         "episode": pa.array(np.arange(n), pa.int64()),
         "strategy": strategy.cast(pa.string()),
@@ -284,4 +310,20 @@ def episodes_table(learner: Learner) -> pa.Table:
         "reached": _ragged(reached, dims, has_task & ~np.isnan(reached).all(axis=1)),
         "n_primitives": pa.array(m.n_primitives[:n], pa.int16()),
         "competence": pa.array(comp, pa.float64(), mask=np.isnan(comp)),
+        **procedure_columns(m, codes, has_proc),
     })
+
+
+def procedure_columns(m, codes: np.ndarray, has_proc: np.ndarray) -> dict[str, pa.Array]:
+    """``procedure``: list<string> of subgoal spaces; ``subgoals``: list<list<float64>>; null without a procedure."""
+    n, L = codes.shape
+    valid = codes >= 0
+    counts = valid.sum(axis=1)
+    offsets = pa.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32))
+    names = pa.array(np.asarray(m.names, dtype=object)[codes[valid]].tolist(), pa.string())
+    dims = np.array([m.spaces[k].dim for k in m.names])[codes[valid]]
+    goals = m.procedure_goals[:n][valid]
+    inner = _ragged(goals, dims, np.ones(len(dims), dtype=bool))
+    mask = pa.array(~has_proc)
+    return {"procedure": pa.ListArray.from_arrays(offsets, names, mask=mask),
+            "subgoals": pa.ListArray.from_arrays(offsets, inner, mask=mask)}

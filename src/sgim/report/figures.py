@@ -206,20 +206,34 @@ def bars(values: dict[str, dict[str, list[float]]], colour: dict[str, str], path
     return save_figure(fig, path)
 
 
-def levels(edges: dict[str, dict[str, float]]) -> dict[str, int]:
-    """Level of each node: 0 when it uses nothing, else 1 + the highest level it uses (cycles cut)."""
-    nodes = list(dict.fromkeys([*edges, *(s for used in edges.values() for s in used)]))
+def hierarchy_edges(hierarchy: dict[str, dict[str, float]], min_share: float = 0.0) -> dict[str, dict[str, float]]:
+    """{task: {space: summed share of the task's procedure pairs ("spaceA,spaceB") that use space}}, from
+    summary.json's ``hierarchy``; pairs below ``min_share`` are left out, and so are self-loops."""
+    edges: dict[str, dict[str, float]] = {}
+    for task, pairs in hierarchy.items():
+        used = edges.setdefault(task, {})
+        for pair, share in (pairs or {}).items():
+            if float(share) < min_share:
+                continue
+            for space in dict.fromkeys(p.strip() for p in str(pair).split(",") if p.strip()):
+                if space != task:
+                    used[space] = used.get(space, 0.0) + float(share)
+    return edges
+
+
+def levels(edges: dict[str, dict[str, float]], nodes: list[str] = ()) -> dict[str, int]:
+    """Level of each node: 0 when it uses nothing, else 1 + the highest level it uses; a cycle is broken at
+    its weakest edge first."""
+    import networkx as nx
+
+    dag = nx.DiGraph()
+    dag.add_nodes_from(dict.fromkeys([*nodes, *edges, *(s for used in edges.values() for s in used)]))
+    dag.add_weighted_edges_from((t, s, w) for t, used in edges.items() for s, w in used.items() if s != t)
+    while not nx.is_directed_acyclic_graph(dag):
+        dag.remove_edge(*min(nx.find_cycle(dag), key=lambda e: dag.edges[e]["weight"]))
     level: dict[str, int] = {}
-
-    def visit(n: str, stack: tuple) -> int:
-        if n in level:
-            return level[n]
-        below = [visit(m, stack + (n,)) for m in edges.get(n, {}) if m not in stack and m != n]
-        level[n] = 1 + max(below) if below else 0
-        return level[n]
-
-    for n in nodes:
-        visit(n, ())
+    for node in reversed(list(nx.topological_sort(dag))):
+        level[node] = 1 + max((level[s] for s in dag.successors(node)), default=-1)
     return level
 
 

@@ -117,8 +117,9 @@ def _sequence_lengths(runs: list[RunInfo]) -> dict[str, dict[str, list[float]]]:
     return {k: values[k] for k in sorted(values)}
 
 
-def _hierarchies(runs: list[RunInfo]) -> dict[str, dict[str, dict[str, float]]]:
-    """graphs[label][task][space] = mean over seeds of the share of the task's procedures that use space."""
+def _hierarchies(runs: list[RunInfo], min_share: float = 0.1) -> dict[str, dict[str, dict[str, float]]]:
+    """graphs[label][task][space] = mean over seeds of the share of the task's procedures that use space
+    (procedure pairs below ``min_share`` left out, as in each run's hierarchy.png)."""
     sums: dict[str, dict[str, dict[str, float]]] = {}
     seeds: dict[str, int] = {}
     for run in runs:
@@ -126,11 +127,10 @@ def _hierarchies(runs: list[RunInfo]) -> dict[str, dict[str, dict[str, float]]]:
         if not isinstance(h, dict) or not h:
             continue
         seeds[run.label] = seeds.get(run.label, 0) + 1
-        for task, procedures in h.items():
+        for task, used in figures.hierarchy_edges(h, min_share).items():
             g = sums.setdefault(run.label, {}).setdefault(task, {})
-            for key, share in (procedures or {}).items():
-                for space in dict.fromkeys(s.strip() for s in str(key).split(",") if s.strip()):
-                    g[space] = g.get(space, 0.0) + float(share)
+            for space, share in used.items():
+                g[space] = g.get(space, 0.0) + share
     return {label: {t: {s: v / seeds[label] for s, v in used.items()} for t, used in sums[label].items()}
             for label in sorted(sums)}
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from .draw import save_figure
+from .draw import _pyplot, save_figure
 from .figures import margins, space_panels, style_space_panels
 
 
@@ -27,4 +27,89 @@ def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
     style_space_panels(axes, spaces)
     fig.suptitle(title + "\nline: mean over test goals, band: +- std", fontsize=10)
     margins(fig, 0.9, 0.1, 0.5, 0.75)   # fixed margins: tight_layout would cost a second per run
+    return save_figure(fig, path)
+
+
+def _shares_over_time(memory, codes: np.ndarray, labels: list[str], path: Path, title: str, what: str,
+                      window: int | None) -> Path:
+    """One panel per task: the share of each label (code) among the task's episodes, per window of episodes."""
+    plt = _pyplot()
+    n = memory.n
+    names = memory.names
+    tasks = [t for t in range(len(names)) if (memory.task[:n] == t).any()]
+    window = window or max(100, n // 25)
+    edges = np.arange(0, n + window, window)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    cols = max(1, min(3, len(tasks)))
+    rows = max(1, int(np.ceil(len(tasks) / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False, sharex=True, sharey=True)
+    colours = plt.get_cmap("tab10")
+    for ax, t in zip(axes.flat, tasks):
+        sel = memory.task[:n] == t
+        episodes = np.flatnonzero(sel)
+        totals = np.histogram(episodes, edges)[0]
+        for c, label in enumerate(labels):
+            counts = np.histogram(episodes[codes[:n][sel] == c], edges)[0]
+            if counts.sum() == 0:
+                continue
+            share = np.where(totals > 0, counts / np.maximum(totals, 1), np.nan)
+            ax.plot(centres, share, "-", color=colours(c % 10), label=label)
+        ax.set_title(names[t])
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper right")
+    for ax in axes.flat[len(tasks):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("episode")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("share of the task's episodes")
+    fig.suptitle((title + "\n" if title else "") + f"{what} chosen per task (windows of {window} episodes)",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def strategy_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
+    """One panel per task: the share of each strategy among the task's episodes over time."""
+    return _shares_over_time(memory, memory.strategy, memory.strategy_names, path, title, "strategy", window)
+
+
+def teacher_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
+    """One panel per task: the share of each teacher (or none: autonomous) among the task's episodes over time."""
+    codes = np.where(memory.teacher < 0, len(memory.teacher_names), memory.teacher)
+    return _shares_over_time(memory, codes, list(memory.teacher_names) + ["none (autonomous)"], path, title,
+                             "teacher", window)
+
+
+def hierarchy_graph(hierarchy: dict[str, dict[str, float]], spaces: list[str], path: Path, title: str = "",
+                    min_share: float = 0.1) -> Path:
+    """The learned hierarchy H: an arrow task -> space for each space of a procedure pair holding at least
+    ``min_share`` of the task's good procedures; width and label give the share.  Tasks are laid out by
+    level: a task sits above the spaces it uses."""
+    import networkx as nx
+
+    from .figures import hierarchy_edges, levels
+
+    plt = _pyplot()
+    edges = hierarchy_edges(hierarchy, min_share)
+    g = nx.DiGraph()
+    g.add_nodes_from(spaces)
+    g.add_weighted_edges_from((t, s, w) for t, used in edges.items() for s, w in used.items())
+    level = levels(edges, spaces)
+    for node in g.nodes:
+        g.nodes[node]["level"] = level.get(node, 0)
+    pos = nx.multipartite_layout(g, subset_key="level", align="horizontal")
+    fig, ax = plt.subplots(figsize=(7, 5))
+    widths = [1 + 4 * g.edges[e]["weight"] for e in g.edges]
+    nx.draw_networkx_nodes(g, pos, ax=ax, node_color="#deebf7", edgecolors="#3182bd", node_size=2200)
+    nx.draw_networkx_labels(g, pos, ax=ax, font_size=9)
+    nx.draw_networkx_edges(g, pos, ax=ax, width=widths, edge_color="#636363", arrowsize=18, node_size=2200,
+                           connectionstyle="arc3,rad=0.08")
+    nx.draw_networkx_edge_labels(g, pos, ax=ax, font_size=7,
+                                 edge_labels={e: f"{g.edges[e]['weight']:.2f}" for e in g.edges})
+    ax.set_axis_off()
+    ax.set_title((title + "\n" if title else "") +
+                 f"learned hierarchy: task -> spaces of its good procedures (share >= {min_share:g})", fontsize=10)
+    fig.tight_layout()
     return save_figure(fig, path)
