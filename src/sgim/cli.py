@@ -1,4 +1,5 @@
-"""The ``sgim`` command line: run experiments, list environments, algorithms and parameters.
+"""The ``sgim`` command line: run and resume experiments, sweeps (local or on a Dask cluster), results and
+reports; list environments, algorithms and parameters.
 
 Bad input gets one line on stderr naming the problem and exit code 2.
 """
@@ -28,18 +29,21 @@ def run(
     algo: str = typer.Option(..., help="algorithm name (see `sgim algos`)"),
     episodes: int = typer.Option(25000, help="number of learning episodes"),
     seed: int = typer.Option(0, help="the run's seed: every random draw flows from it"),
-    out: Path = typer.Option(..., help="run folder to create (must not exist or be empty)"),
+    out: Path = typer.Option(..., help="run folder to create (must not exist or be empty, unless --resume)"),
     eval_every: int = typer.Option(1000, help="evaluate on the test goals every N episodes (and at 0 and the end)"),
+    checkpoint_every: int = typer.Option(1000, help="save the whole state every N episodes (and at the end)"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run folder --out from its last good checkpoint"),
     set_: List[str] = typer.Option([], "--set", help="override a parameter: key=value (see `sgim params`)"),
     quiet: bool = typer.Option(False, help="no progress bar"),
 ) -> None:
-    """Run one experiment and write its folder (config, episodes, metrics, summary, plot)."""
+    """Run one experiment and write its folder (config, checkpoints, episodes, metrics, summary, plot)."""
     from .envs import UnknownNameError
+    from .experiments.checkpoint import CheckpointError
     from .experiments.run import RunFolderError, run_experiment, validate
 
     try:
         overrides = parse_overrides(set_)
-        validate(env, algo, episodes, seed, eval_every)
+        validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     except (ConfigError, UnknownNameError) as e:
         die(str(e))
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
@@ -57,14 +61,120 @@ def run(
 
         try:
             result = run_experiment(env, algo, episodes, out, seed=seed, eval_every=eval_every,
-                                    overrides=overrides, progress=progress)
-        except (ConfigError, UnknownNameError, RunFolderError, FileNotFoundError) as e:
+                                    overrides=overrides, progress=progress, checkpoint_every=checkpoint_every,
+                                    resume=resume, notify=lambda m: typer.echo(f"warning: {m}", err=True))
+        except (ConfigError, UnknownNameError, RunFolderError, CheckpointError, FileNotFoundError) as e:
             die(str(e))
     s = result.summary
+    if result.status == "already finished":
+        typer.echo(f"{result.out} is already finished ({s['episodes']} episodes); nothing to do")
+        return
+    if result.resumed_from is not None:
+        typer.echo(f"resumed from the checkpoint of episode {result.resumed_from}")
     typer.echo(f"{algo} on {env}, seed {seed}: {episodes} episodes in {s['wall_time_s']:.1f} s "
                f"({s['episodes_per_s']} episodes/s in training)")
     typer.echo("final test error: " + ", ".join(f"{k} {v:.3f}" for k, v in s["final_error"].items()))
     typer.echo(f"results: {result.out}/  plot: {result.out / 'learning_curves.png'}")
+
+
+@app.command()
+def sweep(
+    file: Path = typer.Argument(..., help="sweep file (TOML, see sgim/experiments/sweep.py or the README)"),
+    jobs: Optional[int] = typer.Option(None, help="local processes running at once (default: the number of cores)"),
+    cluster: Optional[str] = typer.Option(None, help="address of a running Dask scheduler, e.g. tcp://host:8786"),
+    cluster_timeout: float = typer.Option(5.0, help="seconds to wait for the Dask scheduler to answer"),
+    out: Optional[Path] = typer.Option(None, help="output root instead of the file's sweep.out"),
+    list_: bool = typer.Option(False, "--list", help="print every run folder and its state; run nothing"),
+) -> None:
+    """Run every combination of a sweep file, each as its own run folder; finished runs are skipped, unfinished resumed."""
+    import os
+
+    from .experiments.sweep import PlainDisplay, RichDisplay, SweepError, load_sweep, run_state, run_sweep
+
+    if jobs is not None and jobs < 1:
+        die(f"--jobs must be >= 1, got {jobs}")
+    if cluster is not None and jobs is not None:
+        die("--jobs is for local runs; a cluster's workers decide how many runs go at once")
+    try:
+        sw = load_sweep(file, out)
+        if list_:
+            for spec in sw.runs:
+                typer.echo(f"{run_state(spec):7s}{spec.out}")
+            return
+        from rich.console import Console
+
+        console = Console()
+        display = RichDisplay(console) if sys.stdout.isatty() else PlainDisplay(typer.echo)
+        typer.echo(f"sweep {file}: {len(sw.runs)} runs under {sw.out}/ on "
+                   + (f"the Dask cluster {cluster}" if cluster else f"{jobs or os.cpu_count()} local processes"))
+        outcome = run_sweep(sw, jobs=jobs, cluster=cluster, display=display, cluster_timeout=cluster_timeout)
+    except SweepError as e:
+        die(str(e))
+    except KeyboardInterrupt:
+        typer.echo("interrupted: run the same command again to resume the unfinished runs", err=True)
+        raise typer.Exit(130)
+    typer.echo(f"sweep finished: {len(outcome.finished)} run now, {len(outcome.skipped)} already finished, "
+               f"{len(outcome.failed)} failed; results: sgim results {sw.out}")
+    if outcome.failed:
+        for label, error in outcome.failed.items():
+            typer.echo(f"error: {label}: {error}", err=True)
+        raise typer.Exit(1)
+
+
+@app.command()
+def results(
+    root: Path = typer.Argument(..., help="folder holding run folders (a sweep's output root, or any folder)"),
+    format_: str = typer.Option("table", "--format", help="table (mean +- sem over seeds), json or csv (records)"),
+    curves: bool = typer.Option(False, help="json / csv: every evaluation, not only the final one"),
+) -> None:
+    """Final test error per space per (env, algorithm) over seeds, and episodes/s, of every finished run under ROOT."""
+    import csv
+    import json
+
+    from .experiments.results import aggregate, find_runs, format_table, records
+
+    if format_ not in ("table", "json", "csv"):
+        die(f"--format must be table, json or csv, got {format_!r}")
+    if not root.is_dir():
+        die(f"no such folder: {root}")
+    runs, unfinished = find_runs(root)
+    if not runs:
+        die(f"no finished run folder under {root}" + (f" ({len(unfinished)} unfinished)" if unfinished else ""))
+    if unfinished:
+        typer.echo(f"note: {len(unfinished)} unfinished run folder(s) left out", err=True)
+    if format_ == "table":
+        typer.echo(format_table(aggregate(runs)))
+        return
+    recs = records(runs, curves=curves)
+    if format_ == "json":
+        typer.echo(json.dumps(recs, indent=1))
+    else:
+        writer = csv.DictWriter(sys.stdout, fieldnames=list(recs[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(recs)
+
+
+@app.command()
+def report(
+    root: Path = typer.Argument(..., help="folder holding finished run folders (e.g. a sweep's output root)"),
+    goals: int = typer.Option(2, help="test goals per outcome space whose solutions are rendered"),
+    out: Optional[Path] = typer.Option(None, help="report folder (default ROOT/report, rewritten each time)"),
+) -> None:
+    """Write ROOT/report/index.html: learning curves, strategy/task/teacher choice, sequence lengths,
+    hierarchy, and renderings of the learner's test solutions (one PNG beside the page per figure)."""
+    from .experiments.checkpoint import CheckpointError
+    from .report.page import build_report
+
+    if goals < 1:
+        die(f"--goals must be >= 1, got {goals}")
+    if not root.is_dir():
+        die(f"no such folder: {root}")
+    try:
+        rep = build_report(root, out, goals, notify=lambda m: typer.echo(f"note: {m}", err=True))
+    except (FileNotFoundError, CheckpointError) as e:
+        die(str(e))
+    typer.echo(f"wrote {rep.index} ({len(rep.figures)} figures"
+               + (f"; skipped: {', '.join(rep.skipped)}" if rep.skipped else "") + ")")
 
 
 @app.command()
