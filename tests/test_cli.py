@@ -26,7 +26,7 @@ def small_run(tmp_path_factory):
 def test_run_writes_the_folder(small_run):
     out, r = small_run
     assert {p.name for p in out.iterdir()} >= {"config.toml", "episodes.parquet", "metrics.parquet",
-                                               "summary.json", "learning_curves.png"}
+                                               "summary.json", "learning_curves.png", "checkpoints"}
     assert "results:" in r.stdout
     episodes = pq.read_table(out / "episodes.parquet")
     assert episodes.column_names == ["episode", "strategy", "teacher", "task", "goal", "reached", "n_primitives",

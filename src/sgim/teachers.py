@@ -39,8 +39,13 @@ class Teacher:
     outcomes: dict[str, np.ndarray]
     demos: dict[str, list]
 
+    _checkpoint_transient = ("_trees",)  # a checkpoint drops the cKDTrees; _checkpoint_restore rebuilds them
+
     def __post_init__(self) -> None:
         self._trees = {s: cKDTree(o) for s, o in self.outcomes.items()}
+
+    def _checkpoint_restore(self) -> None:
+        self.__post_init__()
 
     def answer(self, space: str, goal_u: np.ndarray):
         """The demonstration (compound action or Procedure) whose outcome is nearest the normalised goal."""

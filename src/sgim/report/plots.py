@@ -8,16 +8,14 @@ import numpy as np
 import pyarrow as pa
 
 from .draw import _pyplot, save_figure
+from .figures import margins, space_panels, style_space_panels
 
 
 def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
     """One panel per outcome space: mean normalised test error (line) +- its std over test goals (band)."""
-    plt = _pyplot()
     data = metrics.to_pydict()
     spaces = list(dict.fromkeys(data["space"]))
-    cols = min(3, len(spaces))
-    rows = int(np.ceil(len(spaces) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False, sharex=True)
+    fig, axes = space_panels(len(spaces), 4.0, 3.0)
     ep = np.asarray(data["episode"])
     err = np.asarray(data["error"])
     std = np.asarray(data["error_std"])
@@ -26,17 +24,9 @@ def learning_curves(metrics: pa.Table, path: Path, title: str = "") -> Path:
         m = sp == space
         ax.plot(ep[m], err[m], "-o", ms=2.5, color="#1f77b4")
         ax.fill_between(ep[m], np.maximum(err[m] - std[m], 0), err[m] + std[m], alpha=0.2, color="#1f77b4")
-        ax.set_title(space)
-        ax.set_ylim(bottom=0)
-        ax.grid(alpha=0.3)
-    for ax in axes.flat[len(spaces):]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("episode")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("test error (normalised distance)")
+    style_space_panels(axes, spaces)
     fig.suptitle(title + "\nline: mean over test goals, band: +- std", fontsize=10)
-    fig.tight_layout()
+    margins(fig, 0.9, 0.1, 0.5, 0.75)   # fixed margins: tight_layout would cost a second per run
     return save_figure(fig, path)
 
 
@@ -99,27 +89,14 @@ def hierarchy_graph(hierarchy: dict[str, dict[str, float]], spaces: list[str], p
     level: a task sits above the spaces it uses."""
     import networkx as nx
 
+    from .figures import hierarchy_edges, levels
+
     plt = _pyplot()
+    edges = hierarchy_edges(hierarchy, min_share)
     g = nx.DiGraph()
     g.add_nodes_from(spaces)
-    weight: dict[tuple[str, str], float] = {}
-    for task, pairs in hierarchy.items():
-        for pair, share in pairs.items():
-            if share < min_share:
-                continue
-            for used in dict.fromkeys(pair.split(",")):
-                weight[(task, used)] = weight.get((task, used), 0.0) + share
-    for (a, b), w in weight.items():
-        if a != b:
-            g.add_edge(a, b, weight=w)
-    level = {}
-    dag = g.copy()
-    while not nx.is_directed_acyclic_graph(dag):
-        cycle = nx.find_cycle(dag)
-        a, b = min(cycle, key=lambda e: dag.edges[e]["weight"])
-        dag.remove_edge(a, b)
-    for node in reversed(list(nx.topological_sort(dag))):
-        level[node] = 1 + max((level[s] for s in dag.successors(node)), default=-1)
+    g.add_weighted_edges_from((t, s, w) for t, used in edges.items() for s, w in used.items())
+    level = levels(edges, spaces)
     for node in g.nodes:
         g.nodes[node]["level"] = level.get(node, 0)
     pos = nx.multipartite_layout(g, subset_key="level", align="horizontal")
