@@ -56,7 +56,8 @@ def test_expansion_and_folder_names(tmp_path, monkeypatch):
 
 def test_shipped_sweep_file_parses():
     sw = load_sweep(Path(__file__).resolve().parent.parent / "sweeps" / "setup1.toml")
-    assert {r.algorithm for r in sw.runs} == {"random", "sagg-riac"} and len(sw.runs) == 10
+    assert {r.algorithm for r in sw.runs} == {"random", "sagg-riac", "sgim-acts", "im-pb", "sgim-pb"}
+    assert len(sw.runs) == 25
     assert {r.episodes for r in sw.runs} == {25000} and sw.out.name == "setup1"
 
 
