@@ -129,6 +129,20 @@ def test_listings():
     assert r.returncode == 0 and "interest.split_threshold" in r.stdout and "env.grab_radius" in r.stdout
 
 
+def test_render_a_trained_learners_means(small_run, tmp_path):
+    out, _ = small_run
+    r = sgim("render", "--run", out, "--goal-space", "hand", "--goal", "0.2,0.5", "--out", tmp_path / "h.png")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "h.png").read_bytes()[:4] == b"\x89PNG"
+    for args, message in ((["--goal-space", "ink", "--goal", "1,2"], "unknown outcome space 'ink'"),
+                          (["--goal-space", "hand", "--goal", "1"], "'hand' has 2 coordinates, got 1"),
+                          (["--goal-space", "hand", "--goal", "a,b"], "--goal: expected 2 numbers")):
+        r = sgim("render", "--run", out, *args, "--out", tmp_path / "x.png")
+        assert r.returncode == 2 and message in r.stderr, r.stderr
+    r = sgim("render", "--run", tmp_path, "--goal-space", "hand", "--goal", "0,0", "--out", tmp_path / "x.png")
+    assert r.returncode == 2 and "no checkpoint" in r.stderr
+
+
 def test_render_demo(tmp_path):
     r = sgim("render", "--env", ENV, "--demo", "drawing", "--out", tmp_path / "d.png")
     assert r.returncode == 0 and (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"

@@ -217,36 +217,78 @@ def params(
 
 @app.command()
 def render(
-    env: str = typer.Option(..., help="environment name"),
     out: Path = typer.Option(..., help="PNG file to write"),
+    env: str = typer.Option("", help="environment name (not needed with --run)"),
     actions: str = typer.Option("", help="compound action: primitives separated by ';', parameters by ','"),
     demo: str = typer.Option("", help="instead of --actions: the scripted solver's action for this outcome space"),
     seed: int = typer.Option(0, help="seed of the demo target"),
+    run: Optional[Path] = typer.Option(None, help="a run folder: render its learner's best means for --goal"),
+    goal_space: str = typer.Option("", help="with --run: the outcome space of the goal"),
+    goal: str = typer.Option("", help="with --run: the goal, coordinates separated by ','"),
     wav: Optional[Path] = typer.Option(None, help="also write the sounds the episode made to this WAV file"),
 ) -> None:
-    """Draw one episode of ENV to a PNG (and, with --wav, write its sounds)."""
+    """Draw one episode to a PNG (and, with --wav, write its sounds): given actions, a scripted demo, or
+    what a trained learner (--run, from its last checkpoint) does for a goal."""
     import numpy as np
 
     from .envs import UnknownNameError, make_env
 
+    title = ""
     try:
-        e = make_env(env)
-        if demo:
-            a = e.demonstrate(demo, np.random.default_rng(seed))
+        if run is not None:
+            e, a, title = _learner_means(run, goal_space, goal)
         else:
-            a = np.array([[float(x) for x in p.split(",")] for p in actions.split(";") if p.strip()])
-            a = e.action_space.check_compound(a)
+            if not env:
+                die("--env is needed (or --run)")
+            e = make_env(env)
+            if demo:
+                a = e.demonstrate(demo, np.random.default_rng(seed))
+            else:
+                a = np.array([[float(x) for x in p.split(",")] for p in actions.split(";") if p.strip()])
+                a = e.action_space.check_compound(a)
     except (UnknownNameError, ValueError) as err:
         die(str(err))
     if wav is not None:
         try:
             e.render_sound(a, wav)
         except NotImplementedError:
-            die(f"environment {env!r} makes no sound: --wav needs one that does (arm-sounds)")
+            die(f"environment {e.name!r} makes no sound: --wav needs one that does (arm-sounds)")
         except ValueError as err:
             die(str(err))
-    e.render(a, out)
+    e.render(a, out, title=title)
     typer.echo(f"wrote {out}" + (f" and {wav}" if wav is not None else ""))
+
+
+def _learner_means(run: Path, space: str, goal: str):
+    """(environment, compound action, title): the run's learner, restored from its last good checkpoint,
+    exploiting its best means for ``goal`` in ``space``."""
+    import numpy as np
+
+    from .experiments.checkpoint import CheckpointError, Checkpoints
+
+    try:
+        found = Checkpoints(run / "checkpoints").latest(lambda m: typer.echo(m, err=True))
+    except CheckpointError as e:
+        raise ValueError(str(e)) from None
+    if found is None:
+        raise ValueError(f"{run}: no checkpoint to restore a learner from (is it a run folder?)")
+    learner = found[0]["learner"]
+    spaces = learner.env.outcome_spaces
+    if space not in spaces:
+        raise ValueError(f"--goal-space: unknown outcome space {space!r}; spaces: {', '.join(spaces)}")
+    try:
+        g = np.array([float(x) for x in goal.split(",")])
+    except ValueError:
+        raise ValueError(f"--goal: expected {spaces[space].dim} numbers separated by ',', got {goal!r}") from None
+    if g.shape != (spaces[space].dim,):
+        raise ValueError(f"--goal: {space!r} has {spaces[space].dim} coordinates, got {g.size}")
+    means = learner.exploit_means(space, g[None])[0]
+    if means is None:
+        raise ValueError(f"the learner of {run} knows no means for {space!r} yet")
+    how = f"procedure ({means.procedure.label()})" if means.procedure is not None else "action"
+    title = (f"after {learner.memory.n} episodes, best means for {space} = ({', '.join(f'{v:.2f}' for v in g)}):\n"
+             f"{len(means.actions)} primitive(s) from a {how}")
+    return learner.env, means.actions, title
 
 
 def main() -> None:
