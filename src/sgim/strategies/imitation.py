@@ -20,10 +20,8 @@ from .base import Attempt, Strategy
 from .procedure_babbling import run_procedure
 
 
-class MimicAction(Strategy):
-    """sigma_mimic: the teacher's compound action for the goal, perturbed."""
-
-    kind = "mimic_action"  # type: ignore[assignment]
+class Imitation(Strategy):
+    """A strategy that asks ``teacher``: one per teacher, offered only for the teacher's spaces."""
 
     def __init__(self, teacher, noise: float, max_primitives: int) -> None:
         super().__init__(teacher.cost)
@@ -34,26 +32,22 @@ class MimicAction(Strategy):
 
     def applies_to(self, task: str) -> bool:
         return task in self.teacher.spaces
+
+
+class MimicAction(Imitation):
+    """sigma_mimic: the teacher's compound action for the goal, perturbed."""
+
+    kind = "mimic_action"  # type: ignore[assignment]
 
     def attempt(self, learner, task, goal, rng):
         demo = self.teacher.answer(task, goal)[: self.max_primitives]
         return Attempt(perturb(demo, learner.env.action_space, self.noise, rng), teacher=self.teacher.name)
 
 
-class EmulateProcedure(Strategy):
+class EmulateProcedure(Imitation):
     """sigma_emulate: the teacher's procedure for the goal, subgoals perturbed, executed by the learner's means."""
 
     kind = "emulate_procedure"  # type: ignore[assignment]
-
-    def __init__(self, teacher, noise: float, max_primitives: int) -> None:
-        super().__init__(teacher.cost)
-        self.teacher = teacher
-        self.name = f"{self.kind}:{teacher.name}"
-        self.noise = float(noise)
-        self.max_primitives = int(max_primitives)
-
-    def applies_to(self, task: str) -> bool:
-        return task in self.teacher.spaces
 
     def attempt(self, learner, task, goal, rng):
         procedure = perturb_procedure(self.teacher.answer(task, goal), learner.env.outcome_spaces, self.noise, rng)
