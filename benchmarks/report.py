@@ -70,6 +70,8 @@ def curves(runs, spaces, path: Path, title: str) -> None:
 
 def write_report(root: Path, algos: list[str], results: Path, name: str, command: str, machine: str,
                  focus: str) -> Path:
+    """The results file: errors of every algorithm, then, for IM-PB and SGIM-PB (else ``focus``), the tests
+    against every other algorithm and what the learner did."""
     runs = load(root, algos)
     spaces = list(runs[algos[0]][0]["final_error"])
     results.mkdir(parents=True, exist_ok=True)
@@ -86,46 +88,48 @@ def write_report(root: Path, algos: list[str], results: Path, name: str, command
             mu, se = mean_sem([r["final_error"][space] for r in runs[a]])
             cells.append(f"{mu:.4f} +- {se:.4f}")
         lines.append(f"| {space} | " + " | ".join(cells) + " |")
-    lines += ["", f"## One-sided Mann-Whitney U: is {focus}'s final error lower? (p-values)", "",
-              "| space | " + " | ".join(f"{focus} < {a}" for a in algos if a != focus) + " |",
-              "|---|" + "---|" * (len(algos) - 1)]
-    for space in spaces:
-        x = [r["final_error"][space] for r in runs[focus]]
-        cells = []
-        for a in algos:
-            if a == focus:
-                continue
-            y = [r["final_error"][space] for r in runs[a]]
-            cells.append(f"{mannwhitneyu(x, y, alternative='less').pvalue:.4f}")
-        lines.append(f"| {space} | " + " | ".join(cells) + " |")
-    lines += ["", f"## {focus}: what the learner did", "",
-              "| space | test sequence length | test goals solved via a procedure | "
-              "share of the task's episodes by procedure babbling |", "|---|---|---|---|"]
-    for space in spaces:
-        length = mean_sem([r["test_sequence_length"][space] for r in runs[focus]])
-        proc = mean_sem([r["test_procedure_share"][space] for r in runs[focus]])
-        babble = mean_sem([r["strategy_share"].get(space, {}).get("procedure_babbling", 0.0) for r in runs[focus]])
-        lines.append(f"| {space} | {length[0]:.2f} +- {length[1]:.2f} | {proc[0]:.2f} +- {proc[1]:.2f} | "
-                     f"{babble[0]:.2f} +- {babble[1]:.2f} |")
-    lines += ["", f"## {focus}: learned hierarchy (share of the task's test goals solved by a procedure of these "
-              "spaces, mean over seeds; pairs above 0.05)", ""]
-    for space in spaces:
-        pairs: dict[str, float] = {}
-        for r in runs[focus]:
-            for p, v in r.get("hierarchy", {}).get(space, {}).items():
-                pairs[p] = pairs.get(p, 0.0) + v / len(runs[focus])
-        top = ", ".join(f"{p} {v:.2f}" for p, v in sorted(pairs.items(), key=lambda kv: -kv[1]) if v >= 0.05)
-        lines.append(f"- {space}: {top or '(solved by actions)'}")
-    if all("teacher_share" in r for r in runs[focus]):
-        teachers = sorted({t for r in runs[focus] for sh in r["teacher_share"].values() for t in sh} - {"none"})
-        asked = mean_sem([r["demonstrations_requested"] / r["episodes"] for r in runs[focus]])
-        lines += ["", f"## {focus}: who was asked (share of the task's episodes, mean over seeds)", "",
-                  f"Demonstrations requested: {asked[0]:.3f} +- {asked[1]:.3f} of all episodes.", "",
-                  "| space | " + " | ".join(teachers) + " | none |", "|---|" + "---|" * (len(teachers) + 1)]
+    focuses = [f for f in ("im-pb", "sgim-pb") if f in runs] or [focus]
+    for focus in focuses:
+        lines += ["", f"## One-sided Mann-Whitney U: is {focus}'s final error lower? (p-values)", "",
+                  "| space | " + " | ".join(f"{focus} < {a}" for a in algos if a != focus) + " |",
+                  "|---|" + "---|" * (len(algos) - 1)]
         for space in spaces:
-            cells = [np.mean([r["teacher_share"].get(space, {}).get(t, 0.0) for r in runs[focus]])
-                     for t in teachers + ["none"]]
-            lines.append(f"| {space} | " + " | ".join(f"{c:.3f}" for c in cells) + " |")
+            x = [r["final_error"][space] for r in runs[focus]]
+            cells = []
+            for a in algos:
+                if a == focus:
+                    continue
+                y = [r["final_error"][space] for r in runs[a]]
+                cells.append(f"{mannwhitneyu(x, y, alternative='less').pvalue:.4f}")
+            lines.append(f"| {space} | " + " | ".join(cells) + " |")
+        lines += ["", f"## {focus}: what the learner did", "",
+                  "| space | test sequence length | test goals solved via a procedure | "
+                  "share of the task's episodes by procedure babbling |", "|---|---|---|---|"]
+        for space in spaces:
+            length = mean_sem([r["test_sequence_length"][space] for r in runs[focus]])
+            proc = mean_sem([r["test_procedure_share"][space] for r in runs[focus]])
+            babble = mean_sem([r["strategy_share"].get(space, {}).get("procedure_babbling", 0.0) for r in runs[focus]])
+            lines.append(f"| {space} | {length[0]:.2f} +- {length[1]:.2f} | {proc[0]:.2f} +- {proc[1]:.2f} | "
+                         f"{babble[0]:.2f} +- {babble[1]:.2f} |")
+        lines += ["", f"## {focus}: learned hierarchy (share of the task's test goals solved by a procedure of these "
+                  "spaces, mean over seeds; pairs above 0.05)", ""]
+        for space in spaces:
+            pairs: dict[str, float] = {}
+            for r in runs[focus]:
+                for p, v in r.get("hierarchy", {}).get(space, {}).items():
+                    pairs[p] = pairs.get(p, 0.0) + v / len(runs[focus])
+            top = ", ".join(f"{p} {v:.2f}" for p, v in sorted(pairs.items(), key=lambda kv: -kv[1]) if v >= 0.05)
+            lines.append(f"- {space}: {top or '(solved by actions)'}")
+        if all("teacher_share" in r for r in runs[focus]):
+            teachers = sorted({t for r in runs[focus] for sh in r["teacher_share"].values() for t in sh} - {"none"})
+            asked = mean_sem([r["demonstrations_requested"] / r["episodes"] for r in runs[focus]])
+            lines += ["", f"## {focus}: who was asked (share of the task's episodes, mean over seeds)", "",
+                      f"Demonstrations requested: {asked[0]:.3f} +- {asked[1]:.3f} of all episodes.", "",
+                      "| space | " + " | ".join(teachers) + " | none |", "|---|" + "---|" * (len(teachers) + 1)]
+            for space in spaces:
+                cells = [np.mean([r["teacher_share"].get(space, {}).get(t, 0.0) for r in runs[focus]])
+                         for t in teachers + ["none"]]
+                lines.append(f"| {space} | " + " | ".join(f"{c:.3f}" for c in cells) + " |")
     lines += ["", f"![learning curves]({name}_curves.png)", ""]
     path = results / f"{name}.md"
     path.write_text("\n".join(lines) + "\n")
