@@ -39,3 +39,6 @@ bench-setup2: $(VENV)/.installed
 	$(BIN)/python benchmarks/setup2.py
 bench-explauto: $(VENV)/.installed
 	$(BIN)/python benchmarks/vs_explauto.py
+.PHONY: bench-full-run
+bench-full-run: $(VENV)/.installed
+	$(BIN)/python benchmarks/full_run.py
