@@ -42,3 +42,6 @@ bench-explauto: $(VENV)/.installed
 .PHONY: bench-full-run
 bench-full-run: $(VENV)/.installed
 	$(BIN)/python benchmarks/full_run.py
+.PHONY: bench-scaling
+bench-scaling: $(VENV)/.installed
+	$(BIN)/python benchmarks/scaling.py --algorithms sagg-riac,im-pb --max 1000000

@@ -1,0 +1,91 @@
+"""Scaling with memory size: episodes/s per decade and peak memory, evaluation off (issue 6, part 2).
+
+    make bench-scaling         # = python benchmarks/scaling.py --algorithms sagg-riac,im-pb --max 1000000
+    python benchmarks/scaling.py --algorithms sagg-riac --max 1000000
+
+Each algorithm runs in its own process (so peak RSS is its own) on
+arm-pen-joysticks with seed 0, timing every decade of episodes [10^k, 10^(k+1)).
+Targets: episodes/s at 10^6 within 2x of that at 10^4 (per-episode cost grows at
+most logarithmically with memory size); a 10^6-episode SAGG-RIAC run under 2 GB
+RSS.  Writes benchmarks/results/scaling.md with the machine, load and command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def child(algo: str, maximum: int) -> None:
+    from sgim import make_learner
+
+    learner = make_learner(algo, "arm-pen-joysticks", seed=0)
+    rows, start, done = [], 0, 0
+    edge = 10
+    t0 = time.perf_counter()
+    while done < maximum:
+        nxt = min(edge * 10, maximum) if done >= edge else edge
+        t = time.perf_counter()
+        learner.run(nxt - done)
+        dt = time.perf_counter() - t
+        rows.append({"from": done, "to": nxt, "episodes_per_s": (nxt - done) / dt,
+                     "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                     "elapsed_s": time.perf_counter() - t0})
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+        done = nxt
+        edge = nxt
+    print(json.dumps(rows))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algorithms", default="sagg-riac,im-pb")
+    parser.add_argument("--max", type=int, default=1_000_000)
+    parser.add_argument("--child", default="")
+    a = parser.parse_args()
+    if a.child:
+        child(a.child, a.max)
+        return
+    import numpy
+
+    load = os.getloadavg()[0]
+    results = {}
+    for algo in a.algorithms.split(","):
+        out = subprocess.run([sys.executable, __file__, "--child", algo, "--max", str(a.max)],
+                             capture_output=True, text=True, check=True)
+        results[algo] = json.loads(out.stdout)
+    cpu = next((l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
+                if l.startswith("model name")), "unknown")
+    lines = ["# Scaling with memory size", "",
+             f"Command: `python benchmarks/scaling.py {' '.join(sys.argv[1:])}`", "",
+             f"Machine: {os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}; "
+             f"load average {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end.", "",
+             "arm-pen-joysticks, seed 0, evaluation off; episodes/s within each decade of episodes, peak RSS at its end.",
+             ""]
+    for algo, rows in results.items():
+        lines += [f"## {algo}", "", "| episodes | episodes/s | peak RSS (MB) |", "|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['from']:,} to {r['to']:,} | {r['episodes_per_s']:,.0f} | {r['rss_mb']:,.0f} |")
+        by_end = {r["to"]: r for r in rows}
+        if 10_000 in by_end and a.max in by_end and a.max >= 100_000:
+            ratio = by_end[10_000]["episodes_per_s"] / by_end[a.max]["episodes_per_s"]
+            lines += ["", f"Slowdown from the decade ending at 10^4 to the one ending at {a.max:,}: {ratio:.2f}x "
+                      f"(target <= 2x at 10^6); peak RSS {rows[-1]['rss_mb']:,.0f} MB (target < 2,048 MB for "
+                      "SAGG-RIAC at 10^6)."]
+        lines.append("")
+    out = HERE / "results" / "scaling.md"
+    out.write_text("\n".join(lines) + "\n")
+    print(out.read_text())
+
+
+if __name__ == "__main__":
+    main()
