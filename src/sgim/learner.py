@@ -9,7 +9,20 @@
       R             <- update(sigma, T, w_g, comp(w_g))     (progress, splits)
 
 Algorithms differ only by the strategies and task set they configure
-(:mod:`sgim.algorithms`).  All randomness comes from the run's seed through
+(:mod:`sgim.algorithms`).  Three optional hooks serve dynamic task sets
+(CHIME, :mod:`sgim.chime`), each a no-op for the static algorithms:
+
+* closed-loop execution: an :class:`~sgim.strategies.Attempt` with ``run`` is
+  executed by ``run(env, context)`` after the reset (step by step, observing
+  between primitives) and returns the compound action it executed and the final
+  observation; the episode is recorded as one episode all the same;
+* ``models`` (Alg. 1 line 5, "update M_T, L_T, H"): an object whose
+  ``update(learner, episode)`` runs after each episode and may add tasks with
+  :meth:`Learner.add_task`; it answers ``exploit_means`` / ``exploit``;
+* a goal-less strategy with ``own_interest`` is chosen by the interest map
+  like the others: the map holds a one-dimensional pseudo-task named after the
+  strategy, fed with ``strategy.interest_measure(learner)`` after each of its
+  episodes (its goal is ignored).  All randomness comes from the run's seed through
 ``numpy.random.SeedSequence(seed).spawn``: one generator for selection, one
 for the strategies, one for the environment.
 """
@@ -32,7 +45,7 @@ class Learner:
     """Runs Alg. 1 on ``env`` with ``strategies`` over the task set ``tasks`` (default: every outcome space)."""
 
     def __init__(self, env: Environment, strategies: list[Strategy], config: dict, seed: int,
-                 tasks: list[str] | None = None) -> None:
+                 tasks: list[str] | None = None, models=None) -> None:
         if not strategies:
             raise ValueError("a learner needs at least one strategy")
         self.env = env
@@ -51,10 +64,11 @@ class Learner:
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
+        measured = [s for s in strategies if not s.needs_goal and s.own_interest]
         self.interest: InterestMap | None = None
-        if goal_strategies:
+        if goal_strategies or measured:
             self.interest = InterestMap(
-                {s.name: s.cost for s in goal_strategies}, self.rng_select,
+                {s.name: s.cost for s in goal_strategies + measured}, self.rng_select,
                 split_threshold=config["interest.split_threshold"], window=config["interest.window"],
                 candidate_cuts=config["interest.candidate_cuts"], p_interest=config["interest.p_interest"],
                 p_random=config["interest.p_random"], p_poor=config["interest.p_poor"],
@@ -62,6 +76,9 @@ class Learner:
             for task in self.tasks:
                 self.interest.add_task(task, env.outcome_spaces[task].dim,
                                        [s.name for s in goal_strategies if s.applies_to(task)])
+            for s in measured:
+                self.interest.add_task(s.name, 1, [s.name])
+        self._goal_strategies = goal_strategies
         self._goalless = [s for s in strategies if not s.needs_goal]
         self._code = {s.name: kinds.index(s.kind) for s in strategies}
         self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
@@ -71,23 +88,34 @@ class Learner:
         self.scale = float(config["competence.scale"])
         self.resolver = Resolver(self.memory, self.k, self.gamma)
         self.episode = 0
+        self.models = models
+        if models is not None:
+            models.start(self)
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:
         """One episode of Alg. 1."""
         strategy, task, goal = self._select()                                    # line 1
-        attempt = strategy.attempt(self, task, goal, self.rng_explore)           # line 2
-        self.env.reset()
-        obs = self.env.execute(attempt.actions)                                  # line 3
+        own = not strategy.needs_goal                                            # own interest: task = strategy
+        attempt = strategy.attempt(self, None if own else task, None if own else goal, self.rng_explore)  # line 2
+        context = self.env.reset()
+        if attempt.run is None:
+            obs = self.env.execute(attempt.actions)                              # line 3
+        else:
+            attempt.actions, obs = attempt.run(self.env, context)               # line 3, closed loop
         comp = np.nan
-        if task is not None:
+        if own and task is not None:
+            comp = float(strategy.interest_measure(self))
+        elif task is not None:
             space = self.env.outcome_spaces[task]                                # line 4
             comp = float(competence(normalised_distance(space, space.denormalise(goal), obs.outcomes[task]), self.scale))
-        self.memory.add(attempt.actions, obs.outcomes, obs.changed, strategy=self._code[strategy.name],  # line 5
-                        task=self._task_code.get(task, -1),
-                        goal=None if goal is None else self.env.outcome_spaces[task].denormalise(goal),
-                        competence=comp, procedure=attempt.procedure,
-                        teacher=self._teacher_code.get(attempt.teacher, -1))
+        episode = self.memory.add(attempt.actions, obs.outcomes, obs.changed,                  # line 5
+                                  strategy=self._code[strategy.name], task=-1 if own else self._task_code.get(task, -1),
+                                  goal=None if goal is None or own else self.env.outcome_spaces[task].denormalise(goal),
+                                  competence=np.nan if own else comp, procedure=attempt.procedure,
+                                  teacher=self._teacher_code.get(attempt.teacher, -1))
+        if self.models is not None:
+            self.models.update(self, episode)                                    # line 5: M_T, L_T, H
         if task is not None:
             self.interest.update(strategy.name, task, goal, comp)                # line 6
         self.episode += 1
@@ -99,6 +127,13 @@ class Learner:
             if callback is not None:
                 callback(self)
         return self
+
+    def add_task(self, task: str) -> None:
+        """Add the outcome space ``task`` to the task set and the interest map (a dynamic task set, CHIME)."""
+        if task not in self.tasks:
+            self.tasks.append(task)
+            self.interest.add_task(task, self.env.outcome_spaces[task].dim,
+                                   [s.name for s in self._goal_strategies if s.applies_to(task)])
 
     def _select(self):
         if self.interest is None:
@@ -121,9 +156,13 @@ class Learner:
         procedure *as executed* is one of the candidates; a means is credited to the procedure that
         recorded it.  Procedures are not re-resolved here: a re-resolved procedure's outcome is a
         guess, a recorded one is known."""
+        if self.models is not None:
+            return self.models.exploit_means(self, task, goals)
         space = self.env.outcome_spaces[task]
         return [self.resolver.best_action(task, u, self.max_primitives) for u in space.normalise(np.atleast_2d(goals))]
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""
+        if self.models is not None:
+            return self.models.exploit(self, task, goals)
         return [None if m is None else m.actions for m in self.exploit_means(task, goals)]

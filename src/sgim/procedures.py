@@ -71,11 +71,16 @@ def perturb_procedure(procedure: Procedure, spaces: dict, noise: float, rng: np.
 @dataclass
 class Means:
     """How the learner reaches a goal: a compound action, its predicted cost, and the procedure it comes
-    from (re-resolved now, or the one whose execution recorded this compound action), if any."""
+    from (re-resolved now, or the one whose execution recorded this compound action), if any.
+
+    ``run``, when given, is a closed-loop means (CHIME's plans): ``run(env, context) -> (actions,
+    observation)`` acts in ``env`` after its reset and returns what it executed; ``actions`` is then
+    only what it would do from the learner's own current world."""
 
     actions: np.ndarray
     cost: float
     procedure: Procedure | None = None
+    run: object = None
 
 
 class Resolver:

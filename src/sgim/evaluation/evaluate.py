@@ -8,7 +8,8 @@ reset and the normalised distance d(w, reached) is recorded (see
 whose world persists across episodes (Setup3), every goal starts from the
 same world at every evaluation, whatever the goals tried before it.  A
 space with no known means is judged on the outcome of doing nothing
-(``env.observe()`` after a reset).
+(``env.observe()`` after a reset).  A closed-loop means (``means.run``,
+CHIME's plans) acts in the reset world itself, observing between primitives.
 """
 
 from __future__ import annotations
@@ -47,9 +48,13 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
         by_procedure = np.zeros(len(g), dtype=bool)
         all_means = learner.exploit_means(space_name, g)
         for i, means in enumerate(all_means):
-            env.reset(seed=i)
+            context = env.reset(seed=i)
             if means is None:
                 obs = env.observe()
+            elif means.run is not None:
+                actions, obs = means.run(env, context)
+                lengths[i] = len(actions)
+                by_procedure[i] = means.procedure is not None
             else:
                 obs = env.execute(means.actions)
                 lengths[i] = len(means.actions)

@@ -6,12 +6,15 @@ strategies) it proposes what to execute.  ``cost`` divides its interest in
 the interest map; ``needs_goal`` says whether the interest map chooses goals
 for it.  ``name`` is unique in a learner (the interest map's key); ``kind``
 is what the episode log shows (``mimic_action`` for every teacher's mimicry,
-the teacher being logged beside it).
+the teacher being logged beside it).  A goal-less strategy with
+``own_interest`` is chosen by the interest map through its own measure,
+``interest_measure(learner)`` (see :mod:`sgim.learner`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -20,12 +23,18 @@ from ..procedures import Procedure
 
 @dataclass
 class Attempt:
-    """What a strategy proposes: a compound action, and how it was made."""
+    """What a strategy proposes: a compound action, and how it was made.
+
+    ``run``, when given, executes the attempt in closed loop instead:
+    ``run(env, context) -> (actions, observation)`` acts after the reset (one
+    primitive at a time, observing in between) and returns the compound action
+    it executed and the final observation; ``actions`` is then replaced by it."""
 
     actions: np.ndarray
     procedure: Procedure | None = None
     teacher: str | None = None
     info: dict = field(default_factory=dict)
+    run: Callable | None = None
 
 
 class Strategy:
@@ -33,6 +42,7 @@ class Strategy:
 
     name: str = ""
     needs_goal: bool = True
+    own_interest: bool = False
     teacher = None
 
     @property
@@ -49,4 +59,9 @@ class Strategy:
         return True
 
     def attempt(self, learner, task: str | None, goal: np.ndarray | None, rng: np.random.Generator) -> Attempt:
+        raise NotImplementedError
+
+    def interest_measure(self, learner) -> float:
+        """The competence-like measure in [0, 1] of the episode just run, whose progress is this goal-less
+        strategy's interest (only for ``own_interest`` strategies)."""
         raise NotImplementedError
