@@ -69,3 +69,72 @@ class TaughtRegisters(Registers):
     def default_teachers(self):
         return {"registers": {"spaces": ["a", "b"], "kind": "action", "demos": 40, "cost": 5.0},
                 "composer": {"spaces": ["t"], "kind": "procedure", "demos": 40, "cost": 5.0}}
+
+
+class Chain(Environment):
+    """A toy whose model hierarchy is known: a <- primitives, b <- a, and an irrelevant noisy space.
+
+    a point a in [0, 1]^2, drawn uniformly in [0.3, 0.7]^2 at each reset; a primitive u in [-1, 1]^2 moves it
+    to clip(a + g u, 0, 1) with gain g = 0.1, or -0.1 when the context ``mode`` (observed at reset) is 1;
+    b = a^2 (elementwise) follows a; ``noise`` is redrawn uniformly at every primitive.  ``mode`` is 0 at
+    the first ``switch`` resets, then 0 or 1 at random (never 1 when ``switch`` is None).
+
+    So one primitive moves a by g u (a change model without context, until mode varies: then the context
+    ``mode`` is needed), b is a function of a's value (b <- a, a value model), and nothing predicts noise.
+    """
+
+    name = "toy-chain"
+    description = "toy: a <- primitives, b = a^2 <- a, noise"
+
+    def __init__(self, switch: int | None = None):
+        super().__init__()
+        self.switch = switch
+        self.action_space = ActionSpace(-np.ones(2), np.ones(2))
+        self.outcome_spaces = {
+            "a": OutcomeSpace([0.0, 0.0], [1.0, 1.0], name="a"),
+            "b": OutcomeSpace([0.0, 0.0], [1.0, 1.0], name="b"),
+            "noise": OutcomeSpace([0.0], [1.0], name="noise"),
+        }
+        self.context_spaces = {"mode": OutcomeSpace([0.0], [1.0], name="mode")}
+        self.resets = 0
+        self.reset(seed=0)
+
+    def parameters(self):
+        return {"switch": self.switch}
+
+    def reset(self, seed=None):
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self.resets += 1
+        varies = self.switch is not None and self.resets > self.switch
+        self.mode = float(self.np_random.integers(2)) if varies else 0.0
+        self.a = 0.3 + 0.4 * self.np_random.random(2)
+        self.noise = self.np_random.random(1)
+        self.start = self._outcomes()
+        return {"mode": np.array([self.mode])}
+
+    def _outcomes(self):
+        return {"a": self.a.copy(), "b": self.a ** 2, "noise": self.noise.copy()}
+
+    def execute(self, actions, record=False):
+        g = -0.1 if self.mode else 0.1
+        for u in self.action_space.check_compound(actions):
+            self.a = np.clip(self.a + g * u, 0.0, 1.0)
+            self.noise = self.np_random.random(1)
+        return self.observe()
+
+    def observe(self):
+        out = self._outcomes()
+        return Observation(out, {k: bool(np.any(np.abs(out[k] - self.start[k]) > 1e-9)) for k in out})
+
+    def get_state(self):
+        return {"np_random": self.np_random.bit_generator.state, "resets": self.resets, "a": self.a.copy(),
+                "noise": self.noise.copy(), "mode": self.mode, "start_a": self.start["a"],
+                "start_noise": self.start["noise"]}
+
+    def set_state(self, state):
+        self.np_random.bit_generator.state = state["np_random"]
+        self.resets, self.mode = int(state["resets"]), float(state["mode"])
+        self.a, self.noise = np.array(state["a"]), np.array(state["noise"])
+        self.start = {"a": np.array(state["start_a"]), "b": np.array(state["start_a"]) ** 2,
+                      "noise": np.array(state["start_noise"])}

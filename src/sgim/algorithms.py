@@ -13,7 +13,13 @@ sgim-acts  SAGG-RIAC + mimicry of each action teacher          static       one 
 im-pb      action exploration, procedure babbling              static       procedures
 sgim-pb    IM-PB + mimic an action / emulate a procedure,      static       procedures
            per teacher
+chime      action-space exploration, outcome-space             dynamic      planning
+           exploration (sgim.chime)                            (emerging)
 =========  ==================================================  ===========  ==================
+
+An algorithm with a dynamic task set also builds the learner's ``models``
+(``Algorithm.models``); its strategies builder then receives them and the
+learner starts with no task.
 
 Teachers are the environment's (``env.default_teachers()``), configured by
 ``teacher.<name>.*`` keys; their demonstration sets are made from the run's
@@ -39,8 +45,9 @@ from .teachers import build_teachers, check_teachers, teacher_keys
 class Algorithm:
     name: str
     description: str
-    strategies: Callable[[dict, Environment, int], list[Strategy]]
+    strategies: Callable[..., list[Strategy]]
     preset: dict = field(default_factory=dict)
+    models: Callable[[dict, Environment, int], object] | None = None
 
 
 def teacher_rng(seed: int) -> np.random.Generator:
@@ -86,6 +93,21 @@ def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
     return _im_pb(c, env, seed) + social
 
 
+def _chime_models(c: dict, env: Environment, seed: int):
+    from .chime import ModelSet
+
+    for key in ("chime.max_plan_length", "chime.random_length"):
+        if c[key] > c["explore.max_primitives"]:
+            raise ConfigError(f"{key} ({c[key]}) must be <= explore.max_primitives ({c['explore.max_primitives']})")
+    return ModelSet({k[len("chime."):]: v for k, v in c.items() if k.startswith("chime.")}, seed)
+
+
+def _chime(c: dict, env: Environment, seed: int, models) -> list[Strategy]:
+    from .chime import ActionSpaceExploration, OutcomeSpaceExploration
+
+    return [ActionSpaceExploration(models, c["chime.random_length"]), OutcomeSpaceExploration(models, c["explore.noise"])]
+
+
 ALGORITHMS: dict[str, Algorithm] = {
     a.name: a
     for a in [
@@ -99,6 +121,8 @@ ALGORITHMS: dict[str, Algorithm] = {
                   _im_pb, {"explore.max_primitives": 4}),
         Algorithm("sgim-pb", "SGIM-PB: IM-PB + choosing who, what (action or procedure) and when to imitate",
                   _sgim_pb, {"explore.max_primitives": 4}),
+        Algorithm("chime", "CHIME: models discovered from data (tasks emerge), closed-loop planning through them",
+                  _chime, {"explore.max_primitives": 10}, models=_chime_models),
     ]
 }
 
@@ -157,4 +181,8 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
 
 def build_learner(algo_name: str, env: Environment, config: dict, seed: int) -> Learner:
     """The learner of algorithm ``algo_name`` with a resolved ``config`` on ``env``."""
-    return Learner(env, algorithm(algo_name).strategies(config, env, seed), config, seed)
+    algo = algorithm(algo_name)
+    if algo.models is None:
+        return Learner(env, algo.strategies(config, env, seed), config, seed)
+    models = algo.models(config, env, seed)
+    return Learner(env, algo.strategies(config, env, seed, models), config, seed, tasks=[], models=models)

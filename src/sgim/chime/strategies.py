@@ -1,0 +1,62 @@
+"""CHIME's two strategies (paper Table 2): action-space and outcome-space exploration.
+
+* ``action_space_exploration`` (goal-less): a random compound action of
+  n ~ U{1..length} primitives, each uniform in A, executed one primitive at a
+  time so that every primitive is a transition of the models' data.  It is
+  chosen by interest like every strategy: the interest map holds a
+  one-dimensional pseudo-task for it whose "competence" after each of its
+  episodes is :meth:`~sgim.chime.discovery.ModelSet.surprise`, how well the
+  current models predicted what changed; its progress is the progress of the
+  forward models (0 before any model exists, rising after each discovery).
+* ``outcome_space_exploration`` (goal babbling per discovered task): for a
+  goal w_g of a discovered task Omega_j chosen by the interest map, plan
+  towards it through the models in closed loop (:mod:`sgim.chime.planning`),
+  every primitive perturbed by Gaussian noise of ``noise`` times the action
+  range; one random primitive when no model proposes a step.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ..strategies.base import Attempt, Strategy
+
+
+class ActionSpaceExploration(Strategy):
+    """sigma_action-space: random primitives, no goal, interest = progress of the models' predictions."""
+
+    name = "action_space_exploration"
+    needs_goal = False
+    own_interest = True
+
+    def __init__(self, models, length: int, cost: float = 1.0) -> None:
+        super().__init__(cost)
+        self.models = models
+        self.length = int(length)
+
+    def attempt(self, learner, task, goal, rng):
+        n = int(rng.integers(1, self.length + 1))
+        actions = learner.env.action_space.sample(rng, n)
+        return Attempt(actions, run=functools.partial(self.models.run_actions, learner.episode, actions))
+
+    def interest_measure(self, learner) -> float:
+        return self.models.surprise(learner.episode)
+
+
+class OutcomeSpaceExploration(Strategy):
+    """sigma_outcome-space: closed-loop planning towards the chosen goal of a discovered task, with noise."""
+
+    name = "outcome_space_exploration"
+
+    def __init__(self, models, noise: float, cost: float = 1.0) -> None:
+        super().__init__(cost)
+        self.models = models
+        self.noise = float(noise)
+
+    def attempt(self, learner, task, goal, rng):
+        raw = learner.env.outcome_spaces[task].denormalise(goal)
+        p = learner.env.action_space.dim
+        return Attempt(np.zeros((0, p)), run=functools.partial(self.models.run_goal, learner.episode, task, raw, rng,
+                                                               self.noise))
