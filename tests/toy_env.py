@@ -74,13 +74,14 @@ class TaughtRegisters(Registers):
 class Chain(Environment):
     """A toy whose model hierarchy is known: a <- primitives, b <- a, and an irrelevant noisy space.
 
-    a point a in [0, 1]^2, drawn uniformly in [0.3, 0.7]^2 at each reset; a primitive u in [-1, 1]^2 moves it
+    a point a in [0, 1]^2, drawn uniformly in [0.1, 0.9]^2 at each reset; a primitive u in [-1, 1]^2 moves it
     to clip(a + g u, 0, 1) with gain g = 0.1, or -0.1 when the context ``mode`` (observed at reset) is 1;
-    b = a^2 (elementwise) follows a; ``noise`` is redrawn uniformly at every primitive.  ``mode`` is 0 at
-    the first ``switch`` resets, then 0 or 1 at random (never 1 when ``switch`` is None).
+    b = 0.5 - 0.45 cos(2 pi a) (elementwise) follows a; ``noise`` is redrawn uniformly at every primitive.
+    ``mode`` is 0 at the first ``switch`` resets, then 0 or 1 at random (never 1 when ``switch`` is None).
 
     So one primitive moves a by g u (a change model without context, until mode varies: then the context
-    ``mode`` is needed), b is a function of a's value (b <- a, a value model), and nothing predicts noise.
+    ``mode`` is needed), b is a function of a's value (b <- a, a value model; what a primitive does to b
+    depends on where a is, even its sign, and averages to nothing), and nothing predicts noise.
     """
 
     name = "toy-chain"
@@ -108,13 +109,13 @@ class Chain(Environment):
         self.resets += 1
         varies = self.switch is not None and self.resets > self.switch
         self.mode = float(self.np_random.integers(2)) if varies else 0.0
-        self.a = 0.3 + 0.4 * self.np_random.random(2)
+        self.a = 0.1 + 0.8 * self.np_random.random(2)
         self.noise = self.np_random.random(1)
         self.start = self._outcomes()
         return {"mode": np.array([self.mode])}
 
     def _outcomes(self):
-        return {"a": self.a.copy(), "b": self.a ** 2, "noise": self.noise.copy()}
+        return {"a": self.a.copy(), "b": _b(self.a), "noise": self.noise.copy()}
 
     def execute(self, actions, record=False):
         g = -0.1 if self.mode else 0.1
@@ -136,5 +137,9 @@ class Chain(Environment):
         self.np_random.bit_generator.state = state["np_random"]
         self.resets, self.mode = int(state["resets"]), float(state["mode"])
         self.a, self.noise = np.array(state["a"]), np.array(state["noise"])
-        self.start = {"a": np.array(state["start_a"]), "b": np.array(state["start_a"]) ** 2,
+        self.start = {"a": np.array(state["start_a"]), "b": _b(np.array(state["start_a"])),
                       "noise": np.array(state["start_noise"])}
+
+
+def _b(a):
+    return 0.5 - 0.45 * np.cos(2 * np.pi * a)

@@ -81,7 +81,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.ridge": _p(0.001, "ridge penalty on the slopes of the local linear fits", _at_least(0.0)),
     "chime.slope": _p(5.0, "model competence = max(0, min(1, (1 - e^2) / exp(slope * e))) of the forward error e", _positive()),
     "chime.window": _p(200, "a model's competence is measured on its last N data points (leave-one-out)", _at_least(2)),
-    "chime.min_explained": _p(0.1, "a candidate must explain this share of the error of the better trivial prediction (the mean, or no change)", _unit()),
+    "chime.min_explained": _p(0.1, "a candidate must explain this share of the error of the best trivial prediction (no change, the mean change or value)", _unit()),
     "chime.min_data": _p(50, "data points a candidate model needs to be scored", _at_least(3)),
     "chime.max_data": _p(3000, "a model learns from its newest N data points", _at_least(10)),
     "chime.candidates": _p(60, "candidate scorings per analysis at most", _at_least(1)),

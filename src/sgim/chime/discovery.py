@@ -27,12 +27,14 @@ start no model exists and no task: only primitives are controllable.  Every
    analysis and each controllable C_i (primitives or a controllable space,
    never Omega_j, never closing a cycle of the hierarchy), the candidate
    models C_i -> Omega_j in both forms (change, value) are scored without
-   context; the best is kept at competence >= ``keep_competence``,
+   context (the value form must beat the change form by ``context_gain``:
+   a change model generalises to new places); the best is kept at
+   competence >= ``keep_competence``,
    otherwise context spaces are added to each form one at a time (up to ``max_context``)
    while that helps by ``context_gain`` (or reaches the keep threshold).  A
    candidate explaining less than ``min_explained`` of the error of the
-   better trivial prediction (the data's mean, or no change) scores 0,
-   however small e is.  A kept candidate must also be new:
+   best trivial prediction (no change, the mean change, or the mean value)
+   scores 0, however small e is.  A kept candidate must also be new:
    explain a share ``novelty`` of its data that no active model of Omega_j
    explains (else it adds nothing: e.g. robot <- cylinder_rel, a mirror of
    robot <- actions through cylinder_rel = cylinder - robot, is not kept
@@ -243,8 +245,7 @@ class ModelSet:
 
     def _competence(self, data: ModelData, explained: bool = False):
         """Competence on the newest data (leave-one-out); with ``explained``, also the share explained of the
-        error of the better trivial prediction: ``1 - e / min(mean ||y_n - mean(y)||, mean ||change_n||)``
-        (the data's mean, or no change)."""
+        error of the best trivial prediction: ``1 - e / e_trivial`` (:meth:`_trivial_error`)."""
         data.refresh(self.store)
         if len(data) < max(2, self.params["min_data"]):
             return (0.0, 0.0) if explained else 0.0
@@ -253,13 +254,18 @@ class ModelSet:
         comp = float(model_competence(e, self.params["slope"]))
         if not explained:
             return comp
-        y = data.Y[data.changed][-len(rows):]
-        out = self.spaces[data.spec.output]
-        moved = np.linalg.norm((self.store.after[out.name][rows] - self.store.before[out.name][rows]) / out.range, axis=1)
-        trivial = float(np.linalg.norm(y - y.mean(axis=0), axis=1).mean())
-        if np.all(np.isfinite(moved)):
-            trivial = min(trivial, float(moved.mean()))
-        return comp, (1.0 - e / trivial) if trivial > 0 else 0.0
+        return comp, (1.0 - e / self._trivial_error(data.spec.output, rows)) if len(rows) else 0.0
+
+    def _trivial_error(self, space: str, rows: np.ndarray) -> float:
+        """Error of the best trivial prediction of ``space`` at ``rows``: no change, the mean change, or the mean
+        value (normalised units)."""
+        sp = self.spaces[space]
+        after, before = sp.normalise(self.store.after[space][rows]), sp.normalise(self.store.before[space][rows])
+        errors = [np.linalg.norm(after - after.mean(axis=0), axis=1).mean()]
+        if np.all(np.isfinite(before)):
+            change = after - before
+            errors += [np.linalg.norm(change, axis=1).mean(), np.linalg.norm(change - change.mean(axis=0), axis=1).mean()]
+        return max(float(min(errors)), 1e-12)
 
     def _score(self, spec: ModelSpec, budget: list[int]) -> tuple[float, ModelData] | None:
         """Competence of a candidate spec on its data, 0 when it explains less than ``min_explained`` of the
@@ -437,6 +443,12 @@ class ModelSet:
                 self._event(episode, "refined", new, replaces=m.id)
 
     # ------------------------------------------------------------ discovery
+    def _form_score(self, spec: ModelSpec, competence: float) -> float:
+        """Competence, with ``context_gain`` added for the change form: a change model does not depend on where
+        things are (it generalises to a new place, which planning needs), so a value model must be better by
+        as much as a context must."""
+        return competence + (self.params["context_gain"] if spec.relative else 0.0)
+
     def _pairs(self, changed: list[str]) -> list[tuple[str, str]]:
         inputs = [ACTIONS] + [k for k in self.spaces if k in self.controllable]
         active = {(m.spec.input, m.spec.output) for m in self.models if m.active}
@@ -470,12 +482,12 @@ class ModelSet:
                         scored.append((spec, got[0], got[1]))
             if not scored:
                 continue
-            scored.sort(key=lambda t: -t[1])
+            scored.sort(key=lambda t: -self._form_score(t[0], t[1]))
             spec, comp, data = scored[0]
             if comp < p["keep_competence"] and p["max_context"] > 0:
                 found = [f for f in (self._with_context(sp, c, budget) for sp, c, _ in scored) if f is not None]
                 if found:
-                    spec, comp, data = max(found, key=lambda t: t[1])
+                    spec, comp, data = max(found, key=lambda t: self._form_score(t[0], t[1]))
             if comp < p["keep_competence"]:
                 continue
             others = self.models_of(j)

@@ -125,6 +125,7 @@ class ModelData:
         self.changed = np.zeros(0, dtype=bool)
         self._X = None
         self.total = 0   # number of data points where the output changed, ever (not only the window)
+        self.added = 0   # number of data points ever
 
     def refresh(self, store) -> "ModelData":
         if self.seen == store.n:
@@ -136,6 +137,7 @@ class ModelData:
             self.S, self.C, self.Y = S[:0], C[:0], Y[:0]
         if train.any():
             self.total += int(changed.sum())
+            self.added += int(train.sum())
             keep = slice(-self.max_data, None)
             self.rows = np.concatenate([self.rows, new[train]])[keep]
             self.S = np.concatenate([self.S, S[train]])[keep]
@@ -151,14 +153,66 @@ class ModelData:
 
     def spread(self, k: int, sample: int = 200) -> float:
         """Typical neighbourhood size of the data: the median, over up to ``sample`` evenly spaced data points,
-        of the mean distance to their k nearest other data points (recomputed when the data grew by 10 %)."""
+        of the mean distance to their k nearest other data points (recomputed once a tenth of the data is new)."""
         n = len(self.rows)
-        if getattr(self, "_spread", None) is None or self.seen >= 1.1 * self._spread[0] or n != self._spread[2]:
+        if getattr(self, "_spread", None) is None or self.added > self._spread[0] + 0.1 * self._spread[2]:
             idx = np.unique(np.linspace(0, n - 1, min(n, sample)).round().astype(int))
-            nn = nearest(self.X, self.X[idx], k, self.rows, exclude=self.rows[idx])
+            nn = self.neighbours(self.X[idx], k, exclude=self.rows[idx])
             d = np.linalg.norm(self.X[nn] - self.X[idx][:, None, :], axis=2).mean(axis=1) if nn.shape[1] else [0.0]
-            self._spread = (self.seen, float(np.median(d)), n)
+            self._spread = (self.added, float(np.median(d)), n)
         return self._spread[1]
+
+    _checkpoint_transient = ("_tree",)
+
+    def neighbours(self, Q: np.ndarray, k: int, exclude: np.ndarray | None = None) -> np.ndarray:
+        """Positions (m, k') in the data of the k nearest points of each query row, nearest first (exact); with
+        ``exclude`` (one store row per query) a query's own row is skipped.
+
+        As the memory's index: a k-d tree over the data at its last build plus a brute-force search of the
+        rows added since; rows that left the window are skipped; rebuilt once the new rows exceed
+        ``max(256, 2 sqrt(N))`` or a tenth of the tree's rows left the window."""
+        n = len(self.rows)
+        Q = np.atleast_2d(Q)
+        if n < 512:
+            return nearest(self.X, Q, k, self.rows, exclude)
+        tree = getattr(self, "_tree", None)
+        if tree is not None:
+            t, t_rows = tree
+            fresh = n - int(np.searchsorted(self.rows, t_rows[-1], side="right"))
+            gone = int(np.searchsorted(t_rows, self.rows[0]))
+            if fresh > max(256, 2 * np.sqrt(n)) or gone > len(t_rows) // 10:
+                tree = None
+        if tree is None:
+            from scipy.spatial import cKDTree
+
+            tree = (cKDTree(self.X), self.rows.copy())
+            self._tree = tree
+            t, t_rows = tree
+            fresh, gone = 0, 0
+        kt = min(len(t_rows), k + gone + (1 if exclude is not None else 0))
+        d_t, i_t = t.query(Q, k=kt)
+        d_t, i_t = d_t.reshape(len(Q), kt), i_t.reshape(len(Q), kt)
+        pos_t = np.searchsorted(self.rows, t_rows[i_t])
+        valid = (pos_t < n) & (self.rows[np.minimum(pos_t, n - 1)] == t_rows[i_t])
+        d_t = np.where(valid, d_t, np.inf)
+        pos_t = np.minimum(pos_t, n - 1)
+        if fresh:
+            B = self.X[n - fresh:]
+            d_b = np.sqrt(np.maximum((Q * Q).sum(1)[:, None] + (B * B).sum(1)[None] - 2 * Q @ B.T, 0.0))
+            d_all = np.concatenate([d_t, d_b], axis=1)
+            p_all = np.concatenate([pos_t, np.broadcast_to(np.arange(n - fresh, n), d_b.shape)], axis=1)
+        else:
+            d_all, p_all = d_t, pos_t
+        if exclude is not None:
+            d_all = np.where(self.rows[p_all] == np.asarray(exclude)[:, None], np.inf, d_all)
+        kk = min(k, d_all.shape[1])
+        order = np.argsort(d_all, axis=1, kind="stable")[:, :kk]
+        out = np.take_along_axis(p_all, order, axis=1)
+        ok = np.isfinite(np.take_along_axis(d_all, order, axis=1))
+        return out if ok.all() else np.where(ok, out, out[:, :1])
+
+    def _checkpoint_restore(self) -> None:
+        self._tree = None
 
     @property
     def X(self) -> np.ndarray:
@@ -186,8 +240,9 @@ def nearest(X: np.ndarray, Q: np.ndarray, k: int, rows: np.ndarray | None = None
     return np.take_along_axis(nn, order, axis=1)
 
 
-def local_linear(X: np.ndarray, Y: np.ndarray, Q: np.ndarray, nn: np.ndarray, ridge: float):
-    """Ridge local linear fits around each query: (predictions (m, e), Jacobians (m, d, e))."""
+def local_linear(X: np.ndarray, Y: np.ndarray, Q: np.ndarray, nn: np.ndarray, ridge: float, residual: bool = False):
+    """Ridge local linear fits around each query: (predictions (m, e), Jacobians (m, d, e)); with ``residual``
+    also the root mean square residual norm of each fit over its neighbours (the local noise, (m,))."""
     m, k = nn.shape
     d = X.shape[1]
     dX = X[nn] - Q[:, None, :]                                  # (m, k, d)
@@ -198,6 +253,9 @@ def local_linear(X: np.ndarray, Y: np.ndarray, Q: np.ndarray, nn: np.ndarray, ri
     AtA += np.diag(reg)[None]
     AtY = np.einsum("mki,mke->mie", A, Y[nn])
     beta = np.linalg.solve(AtA, AtY)
+    if residual:
+        r = Y[nn] - np.einsum("mki,mie->mke", A, beta)
+        return beta[:, 0, :], beta[:, 1:, :], np.sqrt((r ** 2).sum(axis=2).mean(axis=1))
     return beta[:, 0, :], beta[:, 1:, :]
 
 
@@ -205,7 +263,7 @@ def predict(data: ModelData, S: np.ndarray, C: np.ndarray, k: int, ridge: float,
     """M(s, c) for query rows (S, C) from ``data`` (leave-one-out with ``exclude``): (predictions, Jacobians)."""
     Q = np.concatenate([S, C], axis=1)
     X = data.X
-    nn = nearest(X, Q, k, data.rows, exclude)
+    nn = data.neighbours(Q, k, exclude)
     if nn.shape[1] == 0:
         return np.full((len(Q), data.Y.shape[1]), np.nan), np.zeros((len(Q), X.shape[1], data.Y.shape[1]))
     return local_linear(X, data.Y, Q, nn, ridge)

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..competence import normalised_distance
-from .models import ACTIONS, START, local_linear, nearest
+from .models import ACTIONS, START, local_linear
 
 
 class Actuator:
@@ -229,7 +229,7 @@ class Planner:
             if not (np.all(np.isfinite(s)) and np.all(np.isfinite(c))):
                 continue
             q = np.concatenate([s, c])[None, :]
-            nn = nearest(data.X, q, self.k)
+            nn = data.neighbours(q, self.k)
             pred, _ = local_linear(data.X, data.Y, q, nn, self.ridge)
             change = pred[0] if spec.relative else pred[0] - sp.normalise(act.state[space])
             if np.linalg.norm(data.X[nn[0]] - q, axis=1).mean() > self.trust * data.spread(self.k):
@@ -283,43 +283,56 @@ class Planner:
                 reachable[sl] = True
         gap = S - s[None, :]
         ctx_d2 = (gap ** 2).sum(axis=1)
-        joint = ctx_d2 + ((Y - y_star[None, :]) ** 2).sum(axis=1)
-        cand = np.argsort(joint, kind="stable")[: max(1, self.k // 2)]
-        c, pred, reach = self._refine(data, s, C[cand], y_star)
-        miss = np.where(reach <= self.trust * data.spread(self.k), np.linalg.norm(pred - y_star[None], axis=1), np.inf)
-        j = int(np.argmin(miss))
-        best = None
-        if np.isfinite(miss[j]):
-            best = Proposal(model, float(miss[j]), float(miss[j]) * self.gamma, c[j])
+        # the whole remaining change, or half of it (successive, gentler steps): scored by the distance of the
+        # predicted outcome to the goal itself plus the local noise of the prediction
+        targets = [y_star, 0.5 * y_star if spec.relative else 0.5 * (y_star + out.normalise(now))]
+        if not np.all(np.isfinite(targets[1])):
+            targets = targets[:1]
+        best: Proposal | None = None
+        for t in targets:
+            joint = ctx_d2 + ((Y - t[None, :]) ** 2).sum(axis=1)
+            m = min(max(1, self.k // 2), len(joint))
+            cand = np.argpartition(joint, m - 1)[:m] if m < len(joint) else np.arange(len(joint))
+            cand = cand[np.argsort(joint[cand], kind="stable")]
+            c, pred, reach, noise = self._refine(data, s, C[cand], t)
+            miss = np.linalg.norm(pred - y_star[None], axis=1) + noise
+            miss = np.where(reach <= self.trust * data.spread(self.k), miss, np.inf)
+            j = int(np.argmin(miss))
+            if np.isfinite(miss[j]) and (best is None or miss[j] * self.gamma < best.score):
+                best = Proposal(model, float(miss[j]), float(miss[j]) * self.gamma, c[j])
         if reachable.any() and not direct_only:
             fixed = ~reachable
             ok = np.sqrt((gap[:, fixed] ** 2).sum(axis=1)) <= self.ctx_tol if fixed.any() else np.ones(len(S), bool)
             far = np.sqrt((gap[:, reachable] ** 2).sum(axis=1)) > self.ctx_tol
             idx = np.flatnonzero(ok & far)
-            if idx.size:
-                dy = np.linalg.norm(Y[idx] - y_star[None], axis=1)
-                i = int(idx[int(np.argmin(dy))])
-                predicted = float(dy.min())
-                score = predicted * self.gamma ** 2
+            for t in targets if idx.size else ():
+                top = idx[np.argsort(np.linalg.norm(Y[idx] - t[None], axis=1), kind="stable")[: self.k]]
+                X = data.X
+                _, _, noise = local_linear(X, Y, X[top], data.neighbours(X[top], self.k, exclude=data.rows[top]),
+                                           self.ridge, residual=True)
+                predicted = np.linalg.norm(Y[top] - y_star[None], axis=1) + noise
+                j = int(np.argmin(predicted))
+                score = float(predicted[j]) * self.gamma ** 2
                 if best is None or score < best.score:
+                    i = int(top[j])
                     goals = {}
                     for name, sl in dims.items():
                         if reachable[sl].any():
                             k = name[: -len(START)]
                             goals[k] = self.models.spaces[k].denormalise(S[i, sl])
-                    best = Proposal(model, predicted, score, C[i], context_goal=goals)
+                    best = Proposal(model, float(predicted[j]), score, C[i], context_goal=goals)
         return best
 
     def _refine(self, data, s: np.ndarray, C0: np.ndarray, y_star: np.ndarray):
         """Move each candidate input by a local linear (Jacobian) step towards y*; returns (inputs, predictions,
-        mean distance from each final query to the k data points its prediction came from)."""
+        mean distance from each final query to the k data points its prediction came from, local noise)."""
         m = len(C0)
         X, Y = data.X, data.Y
         dc = s.size
         S = np.repeat(s[None, :], m, axis=0)
         Q = np.concatenate([S, C0], axis=1)
-        nn = nearest(X, Q, self.k)
-        pred, J = local_linear(X, Y, Q, nn, self.ridge)
+        nn = data.neighbours(Q, self.k)
+        pred, J, noise = local_linear(X, Y, Q, nn, self.ridge, residual=True)
         Jc = J[:, dc:, :]                                            # (m, d_in, e)
         r = (y_star[None, :] - pred)                                 # (m, e)
         A = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(Jc.shape[1])[None]
@@ -330,10 +343,11 @@ class Planner:
         lo, hi = data.C.min(axis=0), data.C.max(axis=0)
         C1 = np.clip(C0 + step, lo, hi)
         Q1 = np.concatenate([S, C1], axis=1)
-        nn1 = nearest(X, Q1, self.k)
-        pred1, _ = local_linear(X, Y, Q1, nn1, self.ridge)
+        nn1 = data.neighbours(Q1, self.k)
+        pred1, _, noise1 = local_linear(X, Y, Q1, nn1, self.ridge, residual=True)
         better = np.linalg.norm(pred1 - y_star, axis=1) < np.linalg.norm(pred - y_star, axis=1)
         nn = np.where(better[:, None], nn1, nn)
         final = np.where(better[:, None], Q1, Q)
         reach = np.linalg.norm(X[nn] - final[:, None, :], axis=2).mean(axis=1)
-        return np.where(better[:, None], C1, C0), np.where(better[:, None], pred1, pred), reach
+        return (np.where(better[:, None], C1, C0), np.where(better[:, None], pred1, pred), reach,
+                np.where(better, noise1, noise))

@@ -13,6 +13,8 @@
     OUT/strategies.png       share of each strategy per task over the run
     OUT/hierarchy.png        the learned hierarchy (when the algorithm uses procedures)
     OUT/teachers.png         share of each teacher per task over the run (when there are teachers)
+    OUT/chime_hierarchy.png  CHIME: the discovered hierarchy of models (summary.json: discovered_models,
+    OUT/chime_timeline.png   active_models); their competence and events over the run
 
 An existing non-empty OUT is never overwritten.  Every file is written atomically.
 """
@@ -134,6 +136,9 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
     uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
     if uses_procedures:
         summary["hierarchy"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
+    if learner.models is not None:            # a dynamic task set (CHIME): every model event, the final models
+        summary["discovered_models"] = learner.models.summary()
+        summary["active_models"] = learner.models.active_models()
     write_json(out / "summary.json", summary)
     from ..report.plots import hierarchy_graph, learning_curves, strategy_shares, teacher_shares
 
@@ -144,6 +149,11 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         teacher_shares(learner.memory, out / "teachers.png", title=title)
     if uses_procedures:
         hierarchy_graph(summary["hierarchy"], list(env_obj.outcome_spaces), out / "hierarchy.png", title=title)
+    if learner.models is not None:
+        from ..chime.figures import hierarchy_figure, timeline_figure
+
+        hierarchy_figure(learner.models, list(env_obj.outcome_spaces), out / "chime_hierarchy.png", title=title)
+        timeline_figure(learner.models, episodes, out / "chime_timeline.png", title=title)
     return RunResult(out, summary, metrics)
 
 

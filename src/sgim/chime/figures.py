@@ -1,0 +1,126 @@
+"""Figures of a CHIME run: the discovered hierarchy and the timeline of discoveries (PNG, in the run folder)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..report.draw import _pyplot, save_figure
+from .models import ACTIONS, START
+
+_EVENTS = {"discovered": ("o", "#2ca02c"), "refined": ("D", "#1f77b4"), "controllable": ("*", "#ff7f0e"),
+           "dropped": ("X", "#d62728")}
+
+
+def _levels(edges: list[tuple[str, str]], nodes: list[str]) -> dict[str, int]:
+    """Level of each node: primitives 0, a space one above the highest space it uses (edges output -> used)."""
+    level = {n: 0 for n in nodes}
+    for _ in range(len(nodes) + 1):
+        for a, b in edges:
+            level[a] = max(level[a], level[b] + 1)
+    return level
+
+
+def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> Path:
+    """The hierarchy H of the active models: an arrow output -> input per model (solid, labelled with its
+    competence and discovery episode) and output -> context observable (dotted); other contexts listed
+    under the output.  Primitives at the bottom, each space above what it uses; spaces without a model
+    are grey."""
+    import networkx as nx
+
+    plt = _pyplot()
+    active = [m for m in models.models if m.active]
+    nodes = [ACTIONS] + list(spaces)
+    solid, dotted, notes = [], [], {}
+    for m in active:
+        spec = m.spec
+        solid.append((spec.output, spec.input, m))
+        for c in spec.context:
+            k = c[: -len(START)] if c.endswith(START) else None
+            if k in spaces and k != spec.output:
+                dotted.append((spec.output, k))
+            else:
+                notes.setdefault(spec.output, []).append(c)
+    level = _levels([(a, b) for a, b, _ in solid if a != b] + dotted, nodes)
+    g = nx.DiGraph()
+    for n in nodes:
+        g.add_node(n, level=level[n])
+    pos = nx.multipartite_layout(g, subset_key="level", align="horizontal", scale=1.0)
+    fig, ax = plt.subplots(figsize=(9, 6.5))
+    modelled = {m.spec.output for m in active} | {ACTIONS}
+    for n, (x, y) in pos.items():
+        ok = n in modelled
+        colour = "#fde0c5" if n == ACTIONS else ("#deebf7" if ok else "#f0f0f0")
+        edge = "#e6550d" if n == ACTIONS else ("#3182bd" if ok else "#bdbdbd")
+        ctl = " (controllable)" if n in models.controllable else ""
+        ax.text(x, y, n + ctl, ha="center", va="center", fontsize=9, color="#222" if ok else "#999",
+                bbox=dict(boxstyle="round,pad=0.5", fc=colour, ec=edge, lw=1.5), zorder=3)
+        if n in notes:
+            ax.text(x, y - 0.09, "context: " + ", ".join(notes[n]), ha="center", va="top", fontsize=7,
+                    color="#555", zorder=3)
+    for a, b, m in solid:
+        (x0, y0), (x1, y1) = pos[a], pos[b]
+        ax.annotate("", xy=(x1, y1 + 0.04), xytext=(x0, y0 - 0.04), zorder=2,
+                    arrowprops=dict(arrowstyle="-|>", color="#444", lw=1.6, shrinkA=8, shrinkB=8,
+                                    connectionstyle="arc3,rad=0.06"))
+        form = "change" if m.spec.relative else "value"
+        ax.text(0.5 * (x0 + x1) + 0.02, 0.5 * (y0 + y1), f"#{m.id} {form}\ncomp {m.competence:.2f}\nfrom ep {m.created}",
+                fontsize=7, color="#333", ha="left", va="center", zorder=4,
+                bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))
+    for a, b in dotted:
+        (x0, y0), (x1, y1) = pos[a], pos[b]
+        ax.annotate("", xy=(x1, y1 + 0.04), xytext=(x0, y0 - 0.04), zorder=1,
+                    arrowprops=dict(arrowstyle="-|>", color="#9e9ac8", lw=1.2, ls=":", shrinkA=8, shrinkB=8,
+                                    connectionstyle="arc3,rad=-0.12"))
+    ys = [y for _, y in pos.values()]
+    xs = [x for x, _ in pos.values()]
+    ax.set_xlim(min(xs) - 0.35, max(xs) + 0.35)
+    ax.set_ylim(min(ys) - 0.25, max(ys) + 0.2)
+    ax.set_axis_off()
+    ax.set_title((title + "\n" if title else "") + "discovered hierarchy: output -> input (solid), "
+                 "-> context it must reach first (dotted)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def timeline_figure(models, episodes: int, path: Path, title: str = "") -> Path:
+    """Top: each model's competence at every analysis (one line per model, dashed once dropped), with the keep
+    and controllable thresholds.  Bottom: the events (discovered, refined, controllable, dropped) per
+    output space against episodes."""
+    plt = _pyplot()
+    p = models.params
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    outputs = list(dict.fromkeys([m.spec.output for m in models.models]))
+    colours = plt.get_cmap("tab10")
+    for m in models.models:
+        ep, comp = np.array(m.history, dtype=float).T if m.history else (np.zeros(0), np.zeros(0))
+        c = colours(outputs.index(m.spec.output) % 10)
+        top.plot(ep, comp, "-" if m.active else "--", color=c, lw=1.4 if m.active else 0.9,
+                 label=f"#{m.id} {m.spec.label()}" if m.active else None)
+    top.axhline(p["keep_competence"], color="#999", lw=0.8, ls=":")
+    top.axhline(p["controllable_competence"], color="#666", lw=0.8, ls="--")
+    top.text(episodes, p["keep_competence"], " keep", fontsize=7, va="center", color="#777")
+    top.text(episodes, p["controllable_competence"], " controllable", fontsize=7, va="center", color="#555")
+    top.set_ylim(0, 1)
+    top.set_ylabel("model competence")
+    top.grid(alpha=0.3)
+    if any(m.active for m in models.models):
+        top.legend(fontsize=7, loc="lower right", title="active models (dashed: dropped)", title_fontsize=7)
+    rows = {o: i for i, o in enumerate(outputs)}
+    for e in models.events:
+        marker, colour = _EVENTS[e["event"]]
+        bottom.scatter([e["episode"]], [rows[e["output"]]], marker=marker, s=70, color=colour, zorder=3,
+                       edgecolors="black", linewidths=0.4)
+    for kind, (marker, colour) in _EVENTS.items():
+        bottom.scatter([], [], marker=marker, color=colour, label=kind, edgecolors="black", linewidths=0.4)
+    bottom.set_yticks(range(len(outputs)))
+    bottom.set_yticklabels(outputs, fontsize=8)
+    bottom.set_ylim(-0.7, max(len(outputs) - 0.3, 0.7))
+    bottom.set_xlim(0, max(episodes, 1))
+    bottom.set_xlabel("episode")
+    bottom.grid(alpha=0.3)
+    bottom.legend(fontsize=7, loc="upper left", ncol=4)
+    fig.suptitle((title + "\n" if title else "") + "timeline of discoveries", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)

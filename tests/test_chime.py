@@ -1,0 +1,196 @@
+"""CHIME: model discovery on a toy of known hierarchy, no cycles, refinement by a context, planning over two
+pushes, closed-loop episodes, bad configuration, determinism, the run folder."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sgim import make_env, make_learner
+from sgim.chime import ModelSpec, Planner, model_competence
+from sgim.chime.discovery import Model
+from sgim.chime.models import ModelData
+from sgim.cli import app
+from sgim.competence import normalised_distance
+from sgim.config import ConfigError
+from toy_env import Chain
+
+FAST = {"chime.analyse_every": 10, "chime.controllable_hold": 40, "chime.min_data": 20}
+
+
+def active(learner):
+    return {(m.spec.output, m.spec.input, m.spec.context) for m in learner.models.models if m.active}
+
+
+@pytest.fixture(scope="module")
+def chain():
+    """CHIME on the chain toy without contexts, 130 episodes (shared: tests only read it)."""
+    return make_learner("chime", Chain(), seed=0, overrides={**FAST, "chime.max_context": 0}).run(130)
+
+
+def test_model_competence_is_the_chime_formula():
+    e = np.array([0.0, 0.035, 0.06, 0.5, 2.0])
+    c = model_competence(e, 20.0)
+    np.testing.assert_allclose(c, np.clip((1 - e ** 2) / np.exp(20 * e), 0, 1))
+    assert c[0] == 1.0 and c[1] == pytest.approx(0.5, abs=0.01) and c[2] == pytest.approx(0.3, abs=0.01)
+    assert c[-1] == 0.0 and np.all(np.diff(c) <= 0)
+
+
+def test_discovers_the_chain_a_then_b_from_a_and_no_model_of_noise(chain):
+    learner = chain
+    assert active(learner) == {("a", "actions", ()), ("b", "a", ())}
+    events = learner.models.events
+    first = {(e["output"], e["event"]): e["episode"] for e in reversed(events)}
+    assert first[("a", "discovered")] < first[("a", "controllable")] <= first[("b", "discovered")]
+    assert not any(e["output"] == "noise" for e in events if e["event"] != "dropped")
+    assert learner.tasks == ["a", "b"]                     # each kept model made its output a task
+
+
+def test_with_contexts_the_hierarchy_still_puts_b_on_a_and_never_cycles():
+    learner = make_learner("chime", Chain(), seed=0, overrides=FAST).run(100)
+    models = learner.models
+    assert ("b", "a") in models.edges()                     # b <- a, or b <- actions in the context a@start
+    assert not any(m.spec.output == "noise" for m in models.models if m.active)
+    assert not models.acyclic_with(ModelSpec("b", "a"))      # a <- b would close a cycle: never a candidate
+    assert models.acyclic_with(ModelSpec("actions", "noise"))
+
+
+def test_refinement_adds_the_context_when_the_data_contradict():
+    """After reset 50 the context ``mode`` flips the sign of a's gain half of the time: a <- actions is
+    contradicted, and refinement adds ``mode``."""
+    learner = make_learner("chime", Chain(switch=50), seed=0,
+                           overrides={**FAST, "chime.max_context": 1}).run(110)
+    refined = [e for e in learner.models.events if e["event"] == "refined" and e["output"] == "a"]
+    assert refined and refined[0]["context"] == ["mode"] and refined[0]["episode"] > 50
+    (a,) = [m for m in learner.models.models if m.active and m.spec.output == "a"]
+    assert a.spec.context == ("mode",) and a.competence > 0.9
+
+
+def test_planning_chains_steps_to_a_goal_two_primitives_away(chain):
+    learner = chain
+    env = Chain()
+    context = env.reset(seed=5)
+    goal = np.clip(env.a + np.array([0.17, -0.17]), 0, 1)
+    actions, obs = learner.exploit_means("a", goal[None])[0].run(env, context)
+    assert len(actions) == 2
+    assert float(normalised_distance(env.outcome_spaces["a"], goal, obs.outcomes["a"])) < 0.02
+
+
+def _scripted_pushes(n=1200, seed=0):
+    """A CHIME model set on Setup3 from scripted data: the robot placed 45..100 u from cylinder 1 (2 of 3
+    primitives) or anywhere, one random primitive each; models robot <- actions | robot@start, cylinder1_rel
+    <- actions | robot@start and cylinder1 <- robot | cylinder1_rel@start, all controllable."""
+    learner = make_learner("chime", "mobile-push", seed=seed)
+    models, env = learner.models, learner.env
+    rng = np.random.default_rng(seed)
+    for i in range(n):
+        context = env.reset()
+        if i % 3:
+            c, angle = env.world.cylinders[0], rng.uniform(0, 2 * np.pi)
+            env.world.robot = np.clip(c + rng.uniform(45, 100) * np.array([np.cos(angle), np.sin(angle)]), 21, 379)
+            env.start, env._start_outcomes = env.world.copy(), env._outcomes(env.world)
+            context = env.context()
+        models.actuator(env, context, 1, i).act(env.action_space.sample(rng))
+    for spec in (ModelSpec("actions", "robot", ("robot@start",)), ModelSpec("actions", "cylinder1_rel", ("robot@start",)),
+                 ModelSpec("robot", "cylinder1", ("cylinder1_rel@start",))):
+        data = ModelData(spec, 3000).refresh(models.store)
+        models.models.append(Model(len(models.models), spec, data, models._competence(data), 0))
+        models.controllable[spec.output] = 0
+    return models
+
+
+def test_planning_pushes_an_object_to_a_goal_two_pushes_away():
+    """Cylinder 1 in the open at (100, 200), the robot at (50, 260), the goal 200 u to the right (a push moves
+    it about 60 to 100 u): the planner goes behind the cylinder (its context), pushes, and pushes again."""
+    models = _scripted_pushes()
+    env = make_env("mobile-push")
+    env.reset(seed=0)
+    w = env.world
+    w.robot, w.cylinders, w.obstacles = np.array([50.0, 260.0]), np.array([[100.0, 200.0], [360.0, 380.0]]), np.array([[360.0, 40.0]])
+    env.start, env._start_outcomes = w.copy(), env._outcomes(w)
+    goal = np.array([300.0, 200.0])
+    act = models.actuator(env, env.context(), 12, None)
+    Planner(models).reach(act, "cylinder1", goal)
+    actions, obs = act.result()
+    space = env.outcome_spaces["cylinder1"]
+    assert float(normalised_distance(space, goal, obs.outcomes["cylinder1"])) < 0.15       # from 0.5
+    replay = make_env("mobile-push")
+    replay.reset(seed=0)
+    replay.world, pushes = w.copy(), 0
+    for a in actions:
+        before = replay.world.cylinders[0].copy()
+        replay.execute(a[None])
+        pushes += np.linalg.norm(replay.world.cylinders[0] - before) > 2.0
+    assert pushes >= 2
+
+
+@pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds", "mobile-push"])
+def test_step_by_step_execution_equals_the_compound_action(name):
+    """The closed-loop executor runs a compound action one primitive at a time: the env contract
+    ("execute from the current state") makes that the same episode."""
+    rng = np.random.default_rng(1)
+    for t in range(4):
+        one, two = make_env(name), make_env(name)
+        actions = one.demonstrate(list(one.outcome_spaces)[t + 1], rng)
+        one.reset(seed=t), two.reset(seed=t)
+        whole = one.execute(actions)
+        for a in actions:
+            last = two.execute(a[None])
+        for k in whole.outcomes:
+            np.testing.assert_allclose(whole.outcomes[k], last.outcomes[k], equal_nan=True)
+            assert whole.changed[k] == last.changed[k]
+
+
+def test_a_closed_loop_episode_is_recorded_whole_and_every_primitive_is_a_transition(chain):
+    m, n = chain.memory, chain.memory.n
+    assert n == 130 and chain.models.store.n == int(m.n_primitives[:n].sum())
+    assert set(m.strategy_names) == {"action_space_exploration", "outcome_space_exploration"}
+    goal_babbling = m.strategy[:n] == m.strategy_names.index("outcome_space_exploration")
+    assert goal_babbling.any() and (m.task[:n][goal_babbling] >= 0).all() and (m.task[:n][~goal_babbling] == -1).all()
+    assert (m.n_primitives[:n][goal_babbling] > 1).any()          # plans of several primitives, one episode each
+
+
+def test_exploit_answers_every_space_none_without_a_model(chain):
+    learner = chain
+    goals = np.full((3, 1), 0.5)
+    assert learner.exploit_means("noise", goals) == [None, None, None]
+    assert learner.exploit("noise", goals) == [None, None, None]
+    means = learner.exploit_means("a", np.full((3, 2), 0.5))
+    assert len(means) == 3 and all(m is not None and m.run is not None for m in means)
+    actions = learner.exploit("a", np.array([[0.2, 0.8], [0.9, 0.1]]))
+    assert all(a is not None and a.shape[1] == 2 for a in actions)
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("chime.keep_competence", 1.5, "chime.keep_competence must be in [0, 1]"),
+    ("chime.disable_progress", -0.1, "chime.disable_progress must be in [0, 1]"),
+    ("chime.max_plan_length", 0, "chime.max_plan_length must be >= 1"),
+    ("chime.max_plan_length", 20, r"chime.max_plan_length \(20\) must be <= explore.max_primitives"),
+    ("chime.analyse_every", 0, "chime.analyse_every must be >= 1"),
+])
+def test_bad_configuration_is_one_line_naming_the_key(key, value, message):
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")) as e:
+        make_learner("chime", Chain(), seed=0, overrides={key: value})
+    assert "\n" not in str(e.value)
+
+
+def test_same_seed_same_models_and_episodes():
+    runs = [make_learner("chime", Chain(), seed=s, overrides=FAST).run(70) for s in (4, 4, 5)]
+    assert runs[0].models.events == runs[1].models.events
+    n = runs[0].memory.n
+    assert np.array_equal(runs[0].memory.actions[:n], runs[1].memory.actions[:n])
+    assert not np.array_equal(runs[0].memory.actions[:n], runs[2].memory.actions[:n])
+
+
+def test_cli_run_writes_discovered_models_and_figures(tmp_path):
+    from typer.testing import CliRunner
+
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["run", "--env", "mobile-push", "--algo", "chime", "--episodes", "300",
+                                      "--eval-every", "300", "--out", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    events = summary["discovered_models"]
+    assert events and {"episode", "inputs", "output", "context", "competence", "event"} <= set(events[0])
+    assert any(e["output"] == "robot" and e["event"] == "discovered" for e in events)
+    assert (out / "chime_hierarchy.png").stat().st_size > 0 and (out / "chime_timeline.png").stat().st_size > 0
