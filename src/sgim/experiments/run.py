@@ -15,6 +15,8 @@
     OUT/strategies.png       share of each strategy per task over the run
     OUT/hierarchy.png        the learned hierarchy (when the algorithm uses procedures)
     OUT/teachers.png         share of each teacher per task over the run (when there are teachers)
+    OUT/chime_hierarchy.png  CHIME: the discovered hierarchy of models (summary.json: discovered_models,
+    OUT/chime_timeline.png   active_models); their competence and events over the run
 
 An existing non-empty OUT is never overwritten.  With ``resume=True`` a run
 folder continues from its newest good checkpoint (a corrupted one is reported
@@ -252,6 +254,9 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
     uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
     if uses_procedures:
         summary["hierarchy"] = state["pairs"]
+    if getattr(learner, "models", None) is not None:   # a dynamic task set (CHIME): every model event, the final models
+        summary["discovered_models"] = learner.models.summary()
+        summary["active_models"] = learner.models.active_models()
     from ..report.plots import hierarchy_graph, learning_curves, strategy_shares, teacher_shares
 
     algo, env, seed = run_table["algorithm"], run_table["env"], run_table["seed"]
@@ -262,6 +267,11 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
         teacher_shares(learner.memory, out / "teachers.png", title=title)
     if uses_procedures:
         hierarchy_graph(summary["hierarchy"], list(learner.env.outcome_spaces), out / "hierarchy.png", title=title)
+    if getattr(learner, "models", None) is not None:
+        from ..chime.figures import hierarchy_figure, timeline_figure
+
+        hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title=title)
+        timeline_figure(learner.models, run_table["episodes"], out / "chime_timeline.png", title=title)
     write_json(out / "summary.json", summary)
     return RunResult(out, summary, metrics)
 
