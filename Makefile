@@ -33,3 +33,7 @@ clean:
 .PHONY: bench-impb
 bench-impb: $(VENV)/.installed
 	$(BIN)/python benchmarks/impb_setup1.py
+
+.PHONY: bench-chime
+bench-chime: $(VENV)/.installed
+	$(BIN)/python benchmarks/chime_setup3.py

@@ -34,7 +34,8 @@ start no model exists and no task: only primitives are controllable.  Every
    while that helps by ``context_gain`` (or reaches the keep threshold).  A
    candidate explaining less than ``min_explained`` of the error of the
    best trivial prediction (no change, the mean change, or the mean value)
-   scores 0, however small e is.  A kept candidate must also be new:
+   scores 0, however small e is; so does one that applies (has all its
+   features observed) at less than half of its output's changes.  A kept candidate must also be new:
    explain a share ``novelty`` of its data that no active model of Omega_j
    explains (else it adds nothing: e.g. robot <- cylinder_rel, a mirror of
    robot <- actions through cylinder_rel = cylinder - robot, is not kept
@@ -243,6 +244,12 @@ class ModelSet:
         self._refine(episode, budget)
         self._discover(learner, episode, changed, budget)
 
+    def _coverage(self, data: ModelData) -> float:
+        """Share of the output's changes (where the input changed) at which the model applies, i.e. all its
+        features are observed: a context that is missing where the output changes (an event not yet
+        happened) makes too narrow a model."""
+        return data.total / max(1, self._pair_count(data.spec.input, data.spec.output))
+
     def _competence(self, data: ModelData, explained: bool = False):
         """Competence on the newest data (leave-one-out); with ``explained``, also the share explained of the
         error of the best trivial prediction: ``1 - e / e_trivial`` (:meth:`_trivial_error`)."""
@@ -275,7 +282,9 @@ class ModelSet:
             return None
         budget[0] -= 1
         comp, explained = self._competence(data, explained=True)
-        return (comp if explained >= self.params["min_explained"] else 0.0), data
+        if explained < self.params["min_explained"] or self._coverage(data) < 0.5:
+            comp = 0.0
+        return comp, data
 
     def _errors(self, data: ModelData, rows: np.ndarray) -> np.ndarray:
         return forward_errors(self.store, data.refresh(self.store), rows, self.params["neighbours"], self.params["ridge"])

@@ -37,8 +37,10 @@ class SpaceScore:
     procedure_pairs: dict
 
 
-def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = None) -> dict[str, SpaceScore]:
-    """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's)."""
+def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = None,
+             distances: dict | None = None) -> dict[str, SpaceScore]:
+    """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's);
+    a ``distances`` dict receives each space's per-goal normalised distances."""
     env = env if env is not None else type(learner.env)(**learner.env.parameters())
     scores: dict[str, SpaceScore] = {}
     for space_name, g in goals.items():
@@ -61,6 +63,8 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
                 by_procedure[i] = means.procedure is not None
             reached[i] = obs.outcomes[space_name]
         d = normalised_distance(space, g, reached)
+        if distances is not None:
+            distances[space_name] = d
         scores[space_name] = SpaceScore(float(d.mean()), float(d.std()), float(raw_distance(space, g, reached).mean()),
                                         float(lengths.mean()), float(by_procedure.mean()), procedure_pairs(all_means))
     return scores

@@ -1,0 +1,222 @@
+"""CHIME against Random and SAGG-RIAC on Setup3 (mobile-push): tasks that emerge, and planning through them.
+
+    make bench-chime            # = python benchmarks/chime_setup3.py
+    python benchmarks/chime_setup3.py --episodes 3000 --seeds 5 --jobs 2
+
+CHIME starts with no task and discovers its models among all the observables;
+Random and SAGG-RIAC are given the ground-truth task set (the environment's
+outcome spaces).  Every (algorithm, seed) runs in its own process and leaves
+benchmarks/runs/chime_setup3/<algo>/seed-<s>/result.json (reused when
+present: delete the folder to start over; CHIME runs also leave their
+hierarchy and timeline figures there).  Every learner is tested on the
+shipped test goals (goal i from ``env.reset(seed=i)``) at the end, and at
+``--eval-at`` episodes.  Object goals are split into *near* (the object starts
+at most ``--far`` units from the goal, about one push) and *far* ones.  The
+report benchmarks/results/chime_setup3.md gives the discovered models and
+the episode of each event per seed, the order of discovery, the final test
+error per space (mean +- sem over seeds, one-sided Mann-Whitney U: CHIME
+lower), the near/far object errors, the machine and the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ENV = "mobile-push"
+OBJECTS = ("cylinder1", "cylinder2")
+
+
+def one_run(args: tuple) -> str:
+    algo, seed, episodes, eval_at, root = args
+    from sgim import evaluate, load_test_goals, make_env, make_learner
+
+    out = Path(root) / algo / f"seed-{seed}"
+    if (out / "result.json").exists():
+        return str(out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    learner = make_learner(algo, ENV, seed=seed)
+    goals = load_test_goals(ENV)
+    evals, t_train, t_eval = {}, 0.0, 0.0
+    for target in sorted(set(eval_at) | {episodes}):
+        t0 = time.perf_counter()
+        learner.run(target - learner.episode)
+        t1 = time.perf_counter()
+        distances: dict = {}
+        scores = evaluate(learner, goals, make_env(ENV), distances=distances)
+        t_train, t_eval = t_train + t1 - t0, t_eval + time.perf_counter() - t1
+        evals[target] = {"error": {k: s.error for k, s in scores.items()},
+                         "primitives": {k: s.n_primitives for k, s in scores.items()},
+                         "distances": {k: v.tolist() for k, v in distances.items()}}
+    result = {"algorithm": algo, "seed": seed, "episodes": episodes, "train_s": round(t_train, 1),
+              "eval_s": round(t_eval, 1), "evals": evals}
+    if learner.models is not None:
+        from sgim.chime.figures import hierarchy_figure, timeline_figure
+
+        result["events"] = learner.models.summary()
+        result["active"] = learner.models.active_models()
+        title = f"chime on {ENV}, seed {seed}, {episodes} episodes"
+        hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title)
+        timeline_figure(learner.models, episodes, out / "chime_timeline.png", title)
+    (out / "result.json").write_text(json.dumps(result))
+    return str(out)
+
+
+def start_distances() -> dict[str, np.ndarray]:
+    """For each object space, the distance (units) from the object's start in test world i to test goal i."""
+    from sgim import load_test_goals, make_env
+
+    goals, env, out = load_test_goals(ENV), make_env(ENV), {}
+    for space in OBJECTS:
+        d = []
+        for i, g in enumerate(goals[space]):
+            env.reset(seed=i)
+            d.append(float(np.linalg.norm(env.observe().outcomes[space] - g)))
+        out[space] = np.array(d)
+    return out
+
+
+def mean_sem(x) -> str:
+    x = np.asarray(x, dtype=float)
+    sem = x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else 0.0
+    return f"{x.mean():.3f} +- {sem:.3f}"
+
+
+def machine() -> str:
+    import platform
+
+    cpu = "unknown"
+    try:
+        cpu = next(l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
+                   if l.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"{os.cpu_count()} cores ({cpu}), shared with other jobs; Python {platform.python_version()}, "
+            f"numpy {np.__version__}; load average at the end {load:.2f}")
+
+
+def model_label(e: dict) -> str:
+    ctx = f" \\| {', '.join(e['context'])}" if e["context"] else ""
+    return f"{e['output']} <- {', '.join(e['inputs'])}{ctx} ({e['form']})"
+
+
+def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, command: str, wall: float) -> str:
+    from scipy.stats import mannwhitneyu
+
+    runs = {a: [json.loads((root / a / f"seed-{s}" / "result.json").read_text()) for s in range(seeds)] for a in algos}
+    spaces = list(runs[algos[0]][0]["evals"][str(episodes)]["error"])
+    lines = [f"# CHIME vs Random vs SAGG-RIAC on Setup3 (mobile-push), {episodes} episodes, {seeds} seeds", "",
+             f"Command: `{command}`  ", f"Machine: {machine()}  ",
+             f"Wall time of the benchmark: {wall / 60:.1f} min (finished runs reused: see the script).", ""]
+    lines += ["CHIME starts with no task and discovers its models among all observables; Random and SAGG-RIAC are",
+              "given the environment's outcome spaces as tasks.  Test error: normalised distance between test goal",
+              "and outcome (100 shipped goals per space, goal i from `env.reset(seed=i)`), at the end of the run.", ""]
+    # ---------------------------------------------------------------- discoveries
+    lines += ["## Discovered models per seed (CHIME)", "",
+              "Episode of each event: **d** discovered, **r** refined (a context added), **c** the output became "
+              "controllable, **x** dropped.  Final: the active models at the end with their competence.", ""]
+    first: dict[str, list[int]] = {}
+    for r in runs.get("chime", []):
+        lines.append(f"### seed {r['seed']}")
+        lines.append("")
+        lines.append("| episode | event | model | competence |")
+        lines.append("|---:|---|---|---:|")
+        for e in r["events"]:
+            lines.append(f"| {e['episode']} | {e['event']} | {model_label(e)} | {e['competence']:.2f} |")
+        seen = {}
+        for e in r["events"]:
+            if e["event"] == "discovered":
+                seen.setdefault(e["output"], e["episode"])
+        for k, v in seen.items():
+            first.setdefault(k, []).append(v)
+        active = "; ".join(f"{model_label(m)} {m['competence']:.2f}" + (" (controllable)" if m["controllable"] else "")
+                           for m in r["active"])
+        lines += ["", f"Final: {active}", ""]
+    if first:
+        lines += ["### Order of discovery", "", "| output | first model discovered at episode (per seed) | seeds |",
+                  "|---|---|---:|"]
+        for k, v in sorted(first.items(), key=lambda kv: np.median(kv[1])):
+            lines.append(f"| {k} | {', '.join(map(str, v))} (median {np.median(v):.0f}) | {len(v)}/{seeds} |")
+        lines.append("")
+    # ---------------------------------------------------------------- errors
+    lines += ["## Final test error per space (mean +- sem over seeds)", "",
+              "| space | " + " | ".join(algos) + " | CHIME lower than (one-sided Mann-Whitney U p) |",
+              "|---|" + "---:|" * len(algos) + "---|"]
+    for space in spaces:
+        per = {a: [r["evals"][str(episodes)]["error"][space] for r in runs[a]] for a in algos}
+        tests = []
+        for a in algos:
+            if a != "chime" and "chime" in per:
+                p = mannwhitneyu(per["chime"], per[a], alternative="less").pvalue
+                tests.append(f"{a} {p:.3f}")
+        lines.append(f"| {space} | " + " | ".join(mean_sem(per[a]) for a in algos) + f" | {', '.join(tests)} |")
+    lines += ["", "Mean number of primitives used on the test goals:", "",
+              "| space | " + " | ".join(algos) + " |", "|---|" + "---:|" * len(algos)]
+    for space in spaces:
+        lines.append(f"| {space} | " + " | ".join(
+            f"{np.mean([r['evals'][str(episodes)]['primitives'][space] for r in runs[a]]):.1f}" for a in algos) + " |")
+    # ---------------------------------------------------------------- near / far
+    starts = start_distances()
+    lines += ["", f"## Object goals near (start within {far:g} u of the goal) and far", "",
+              "Error when doing nothing = the normalised start distance (the same for every algorithm).", "",
+              "| space | goals | doing nothing | " + " | ".join(algos) + " |", "|---|---:|---:|" + "---:|" * len(algos)]
+    for space in OBJECTS:
+        box = 400.0
+        for name, sel in (("near", starts[space] <= far), ("far", starts[space] > far)):
+            if not sel.any():
+                continue
+            cells = []
+            for a in algos:
+                cells.append(mean_sem([np.asarray(r["evals"][str(episodes)]["distances"][space])[sel].mean()
+                                       for r in runs[a]]))
+            lines.append(f"| {space} {name} | {int(sel.sum())} | {np.mean(starts[space][sel] / box):.3f} | "
+                         + " | ".join(cells) + " |")
+    lines += ["", "Timing per run (training / evaluation, seconds, mean over seeds): " + ", ".join(
+        f"{a} {np.mean([r['train_s'] for r in runs[a]]):.0f} / {np.mean([r['eval_s'] for r in runs[a]]):.0f}"
+        for a in algos), ""]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=3000)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--eval-at", default="", help="extra evaluation points, comma separated")
+    parser.add_argument("--far", type=float, default=150.0, help="object goals farther than this (units) are far")
+    parser.add_argument("--algorithms", default="chime,random,sagg-riac")
+    parser.add_argument("--name", default="chime_setup3")
+    a = parser.parse_args()
+    algos = a.algorithms.split(",")
+    eval_at = [int(x) for x in a.eval_at.split(",") if x]
+    root = HERE / "runs" / a.name
+    t0 = time.perf_counter()
+    jobs = [(algo, s, a.episodes, eval_at, str(root)) for algo in algos for s in range(a.seeds)]
+    with ProcessPoolExecutor(max_workers=a.jobs) as pool:
+        for out in pool.map(one_run, jobs):
+            print("done", out, flush=True)
+    command = "python benchmarks/chime_setup3.py " + " ".join(sys.argv[1:])
+    text = report(root, algos, a.seeds, a.episodes, a.far, command.strip(), time.perf_counter() - t0)
+    results = HERE / "results"
+    results.mkdir(exist_ok=True)
+    (results / f"{a.name}.md").write_text(text)
+    if "chime" in algos:
+        for fig in ("chime_hierarchy.png", "chime_timeline.png"):
+            shutil.copy(root / "chime" / "seed-0" / fig, results / f"{a.name}_{fig.replace('chime_', '')}")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
