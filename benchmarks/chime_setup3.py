@@ -40,11 +40,11 @@ def one_run(args: tuple) -> str:
     algo, seed, episodes, eval_at, root = args
     from sgim import evaluate, load_test_goals, make_env, make_learner
 
-    out = Path(root) / algo / f"seed-{seed}"
-    if (out / "result.json").exists():
-        return str(out)
-    if out.exists():
-        shutil.rmtree(out)
+    from report import run_folder
+
+    out = run_folder(root, algo, seed, "result.json")
+    if out is None:
+        return str(Path(root) / algo / f"seed-{seed}")
     out.mkdir(parents=True)
     learner = make_learner(algo, ENV, seed=seed)
     goals = load_test_goals(ENV)
@@ -93,32 +93,19 @@ def mean_sem(x) -> str:
     return f"{x.mean():.3f} +- {sem:.3f}"
 
 
-def machine() -> str:
-    import platform
-
-    cpu = "unknown"
-    try:
-        cpu = next(l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
-                   if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{os.cpu_count()} cores ({cpu}), shared with other jobs; Python {platform.python_version()}, "
-            f"numpy {np.__version__}; load average at the end {load:.2f}")
-
-
 def model_label(e: dict) -> str:
     ctx = f" \\| {', '.join(e['context'])}" if e["context"] else ""
     return f"{e['output']} <- {', '.join(e['inputs'])}{ctx} ({e['form']})"
 
 
 def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, command: str, wall: float) -> str:
+    from report import machine
     from scipy.stats import mannwhitneyu
 
     runs = {a: [json.loads((root / a / f"seed-{s}" / "result.json").read_text()) for s in range(seeds)] for a in algos}
     spaces = list(runs[algos[0]][0]["evals"][str(episodes)]["error"])
     lines = [f"# CHIME vs Random vs SAGG-RIAC on Setup3 (mobile-push), {episodes} episodes, {seeds} seeds", "",
-             f"Command: `{command}`  ", f"Machine: {machine()}  ",
+             f"Command: `{command}`  ", f"Machine: {machine()} (shared with other jobs)  ",
              f"Wall time of the benchmark: {wall / 60:.1f} min (finished runs reused: see the script).", ""]
     lines += ["CHIME starts with no task and discovers its models among all observables; Random and SAGG-RIAC are",
               "given the environment's outcome spaces as tasks.  Test error: normalised distance between test goal",
@@ -219,4 +206,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(HERE))
     main()

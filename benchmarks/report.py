@@ -13,6 +13,37 @@ COLOURS = {"random": "#7f7f7f", "sagg-riac": "#1f77b4", "sgim-acts": "#2ca02c", 
            "sgim-pb": "#d62728", "chime": "#9467bd"}
 
 
+def run_folder(root: str | Path, algo: str, seed: int, marker: str) -> Path | None:
+    """The folder of (algo, seed) under ``root``, emptied of an unfinished run; None when ``marker`` (the file a
+    finished run writes last) is there, so the run is reused."""
+    import shutil
+
+    out = Path(root) / algo / f"seed-{seed}"
+    if (out / marker).exists():
+        return None
+    if out.exists():
+        shutil.rmtree(out)
+    return out
+
+
+def machine() -> str:
+    """Cores, CPU model, Python and numpy versions, and the load average now (the machine is shared)."""
+    import os
+    import platform
+
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
+    return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {np.__version__}; "
+            f"load average at the end {load[0]:.2f}")
+
+
 def load(root: Path, algos: list[str]) -> dict[str, list[dict]]:
     runs: dict[str, list[dict]] = {}
     for algo in algos:

@@ -11,7 +11,9 @@ the episode has used ``max_plan_length`` primitives.
 
 Inverse of a model (in its normalised units, :mod:`sgim.chime.models`), for
 the current context s and the wanted output y* (the goal itself for a
-*value* model, the change ``u(w) - u(w_now)`` for a *change* model):
+*value* model, the change ``u(w) - u(w_now)`` for a *change* model), aiming
+at y* itself and at half of the way there (successive, gentler steps: in
+Setup3 a big push is a kick whose outcome is hard to predict):
 
 * direct: the ``k / 2`` data points nearest (s, y*) in (context, output);
   each one's input c_n is moved by a local linear step (Jacobian J of the
@@ -42,8 +44,10 @@ through the hierarchy), predicted progress plus ``protect_weight`` times the
 predicted change of the protected output.
 
 Proposals of every active model of Omega_j are compared by their predicted
-distance to the goal times ``gamma^n`` (n = 1 for a direct step, 2 through a
-context); the best one is executed when it predicts progress.
+distance to the goal plus the local noise of the prediction (the root mean
+square residual of the local linear fit it comes from), times ``gamma^n``
+(n = 1 for a direct step, 2 through a context); the best one is executed
+when it predicts progress.
 """
 
 from __future__ import annotations
