@@ -15,7 +15,9 @@ at most ``--far`` units from the goal, about one push) and *far* ones.  The
 report benchmarks/results/chime_setup3.md gives the discovered models and
 the episode of each event per seed, the order of discovery, the final test
 error per space (mean +- sem over seeds, one-sided Mann-Whitney U: CHIME
-lower), the near/far object errors, the machine and the command.
+lower), the near/far object errors, the machine and the command.  A
+hand-written section starting ``## Findings`` at its end is kept when the
+report is written again.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+FINDINGS = "\n## Findings"   # a hand-written section of the report, kept when the report is written again
 ENV = "mobile-push"
 OBJECTS = ("cylinder1", "cylinder2")
 
@@ -112,8 +115,9 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
               "and outcome (100 shipped goals per space, goal i from `env.reset(seed=i)`), at the end of the run.", ""]
     # ---------------------------------------------------------------- discoveries
     lines += ["## Discovered models per seed (CHIME)", "",
-              "Episode of each event: **d** discovered, **r** refined (a context added), **c** the output became "
-              "controllable, **x** dropped.  Final: the active models at the end with their competence.", ""]
+              "Events: discovered, refined (a context added: the new model replaces the old), controllable (the "
+              "output became controllable: an input of higher models), dropped.  Final: the active models at the "
+              "end with their competence.", ""]
     first: dict[str, list[int]] = {}
     for r in runs.get("chime", []):
         lines.append(f"### seed {r['seed']}")
@@ -198,7 +202,10 @@ def main() -> None:
     text = report(root, algos, a.seeds, a.episodes, a.far, command.strip(), time.perf_counter() - t0)
     results = HERE / "results"
     results.mkdir(exist_ok=True)
-    (results / f"{a.name}.md").write_text(text)
+    target = results / f"{a.name}.md"
+    if target.exists() and FINDINGS in target.read_text():      # the hand-written analysis is kept
+        text += target.read_text()[target.read_text().index(FINDINGS):]
+    target.write_text(text)
     if "chime" in algos:
         for fig in ("chime_hierarchy.png", "chime_timeline.png"):
             shutil.copy(root / "chime" / "seed-0" / fig, results / f"{a.name}_{fig.replace('chime_', '')}")

@@ -83,7 +83,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.window": _p(200, "a model's competence is measured on its last N data points (leave-one-out)", _at_least(2)),
     "chime.min_explained": _p(0.1, "a candidate must explain this share of the error of the best trivial prediction (no change, the mean change or value)", _unit()),
     "chime.min_data": _p(50, "data points a candidate model needs to be scored", _at_least(3)),
-    "chime.max_data": _p(3000, "a model learns from its newest N data points", _at_least(10)),
+    "chime.max_data": _p(3000, "a model learns from its newest N transitions, and older ones where its output changed up to N such", _at_least(10)),
     "chime.candidates": _p(60, "candidate scorings per analysis at most", _at_least(1)),
     "chime.retry_growth": _p(1.5, "a tried (input, output) pair is tried again once its data have grown by this factor", _at_least(1.0)),
     "chime.change_tolerance": _p(0.001, "a space changed during a primitive when a coordinate moved by more than this (normalised)", _at_least(0.0)),

@@ -17,7 +17,9 @@ CHIME author's public code, plus its *form*:
 
 Data of a model: the transitions (one per primitive, :mod:`sgim.chime.data`)
 where its input space changed (a primitive input always "changes") and
-every feature is finite, the newest ``max_data`` of them.  The model learns
+every feature is finite: the newest ``max_data`` of them, and older ones
+where its output changed up to ``max_data`` such points (so rare changes,
+pushes or grasps, are not crowded out).  The model learns
 from all of them, also those where its output did not move, so it knows
 where nothing happens (a push only where the robot meets the object), and is
 scored where the output changed.
@@ -114,7 +116,7 @@ def features(store, spec: ModelSpec, rows: np.ndarray):
 
 
 class ModelData:
-    """The data of one model, kept up to date incrementally from the store (the newest ``max_data`` rows)."""
+    """The data of one model, kept up to date incrementally from the store (see the module docstring)."""
 
     def __init__(self, spec: ModelSpec, max_data: int) -> None:
         self.spec = spec
@@ -138,12 +140,14 @@ class ModelData:
         if train.any():
             self.total += int(changed.sum())
             self.added += int(train.sum())
-            keep = slice(-self.max_data, None)
+            flags = np.concatenate([self.changed, changed[train]])
+            recent = np.arange(max(0, len(flags) - self.max_data), len(flags))
+            keep = np.union1d(recent, np.flatnonzero(flags)[-self.max_data:])
             self.rows = np.concatenate([self.rows, new[train]])[keep]
             self.S = np.concatenate([self.S, S[train]])[keep]
             self.C = np.concatenate([self.C, C[train]])[keep]
             self.Y = np.concatenate([self.Y, Y[train]])[keep]
-            self.changed = np.concatenate([self.changed, changed[train]])[keep]
+            self.changed = flags[keep]
             self._X = None
         return self
 
