@@ -45,3 +45,7 @@ bench-full-run: $(VENV)/.installed
 .PHONY: bench-scaling
 bench-scaling: $(VENV)/.installed
 	$(BIN)/python benchmarks/scaling.py --algorithms sagg-riac,im-pb --max 1000000
+
+.PHONY: bench-chime
+bench-chime: $(VENV)/.installed
+	$(BIN)/python benchmarks/chime_setup3.py
