@@ -34,22 +34,26 @@ def child(algo: str, maximum: int) -> None:
     t0 = time.perf_counter()
     while done < maximum:
         nxt = min(edge * 10, maximum) if done >= edge else edge
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         learner.run(nxt - done)
-        dt = time.perf_counter() - t
+        dt, dc = time.perf_counter() - t, time.process_time() - c
         rows.append({"from": done, "to": nxt, "episodes_per_s": (nxt - done) / dt,
+                     "cpu_episodes_per_s": (nxt - done) / dc,
                      "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                      "elapsed_s": time.perf_counter() - t0})
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
         done = nxt
         edge = nxt
-    print(json.dumps(rows))
+    commit = subprocess.run(["git", "-C", str(HERE), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True).stdout.strip()
+    print(json.dumps({"commit": commit, "load_end": os.getloadavg()[0], "rows": rows}))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algorithms", default="sagg-riac,im-pb")
     parser.add_argument("--max", type=int, default=1_000_000)
+    parser.add_argument("--rerun", action="store_true", help="do not reuse finished runs")
     parser.add_argument("--child", default="")
     a = parser.parse_args()
     if a.child:
@@ -58,26 +62,39 @@ def main() -> None:
     import numpy
 
     load = os.getloadavg()[0]
-    results = {}
+    results, meta = {}, {}
+    cache = HERE / "runs" / "scaling"
+    cache.mkdir(parents=True, exist_ok=True)
     for algo in a.algorithms.split(","):
-        out = subprocess.run([sys.executable, __file__, "--child", algo, "--max", str(a.max)],
-                             capture_output=True, text=True, check=True)
-        results[algo] = json.loads(out.stdout)
+        done = cache / f"{algo}-{a.max}.json"   # finished runs are reused: delete to rerun
+        if a.rerun or not done.exists():
+            out = subprocess.run([sys.executable, __file__, "--child", algo, "--max", str(a.max)],
+                                 capture_output=True, text=True, check=True)
+            tmp = done.with_suffix(".tmp")
+            tmp.write_text(out.stdout)
+            tmp.replace(done)
+        record = json.loads(done.read_text())
+        results[algo], meta[algo] = record["rows"], record
     cpu = next((l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
                 if l.startswith("model name")), "unknown")
     lines = ["# Scaling with memory size", "",
              f"Command: `python benchmarks/scaling.py {' '.join(sys.argv[1:])}`", "",
              f"Machine: {os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}; "
              f"load average {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end.", "",
-             "arm-pen-joysticks, seed 0, evaluation off; episodes/s within each decade of episodes, peak RSS at its end.",
+             "arm-pen-joysticks, seed 0, evaluation off; episodes/s within each decade of episodes, by the wall "
+             "clock and by the process's own CPU time (the machine is shared: CPU time is the one compared), "
+             "peak RSS at the decade's end.",
              ""]
     for algo, rows in results.items():
-        lines += [f"## {algo}", "", "| episodes | episodes/s | peak RSS (MB) |", "|---|---|---|"]
+        lines += [f"## {algo}", "", f"Code: commit {meta[algo]['commit']}; load average {meta[algo]['load_end']:.2f} "
+                  "when it ended.", "",
+                  "| episodes | episodes/s (wall) | episodes/s (CPU) | peak RSS (MB) |", "|---|---:|---:|---:|"]
         for r in rows:
-            lines.append(f"| {r['from']:,} to {r['to']:,} | {r['episodes_per_s']:,.0f} | {r['rss_mb']:,.0f} |")
+            lines.append(f"| {r['from']:,} to {r['to']:,} | {r['episodes_per_s']:,.0f} | "
+                         f"{r['cpu_episodes_per_s']:,.0f} | {r['rss_mb']:,.0f} |")
         by_end = {r["to"]: r for r in rows}
         if 10_000 in by_end and a.max in by_end and a.max >= 100_000:
-            ratio = by_end[10_000]["episodes_per_s"] / by_end[a.max]["episodes_per_s"]
+            ratio = by_end[10_000]["cpu_episodes_per_s"] / by_end[a.max]["cpu_episodes_per_s"]
             lines += ["", f"Slowdown from the decade ending at 10^4 to the one ending at {a.max:,}: {ratio:.2f}x "
                       f"(target <= 2x at 10^6); peak RSS {rows[-1]['rss_mb']:,.0f} MB (target < 2,048 MB for "
                       "SAGG-RIAC at 10^6)."]
