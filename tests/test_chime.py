@@ -167,11 +167,21 @@ def test_exploit_answers_every_space_none_without_a_model(chain):
     ("chime.max_plan_length", 0, "chime.max_plan_length must be >= 1"),
     ("chime.max_plan_length", 20, r"chime.max_plan_length \(20\) must be <= explore.max_primitives"),
     ("chime.analyse_every", 0, "chime.analyse_every must be >= 1"),
+    ("chime.observables", ["a", "wheels"], "chime.observables: unknown observable 'wheels'; observables: a, b, noise"),
+    ("chime.observables", "a", "chime.observables: expected a list of names"),
 ])
 def test_bad_configuration_is_one_line_naming_the_key(key, value, message):
     with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")) as e:
         make_learner("chime", Chain(), seed=0, overrides={key: value})
     assert "\n" not in str(e.value)
+
+
+def test_observables_restrict_what_chime_models():
+    learner = make_learner("chime", Chain(), seed=0,
+                           overrides={**FAST, "chime.max_context": 0, "chime.observables": ["a"]}).run(130)
+    outputs = {m.spec.output for m in learner.models.models}
+    inputs = {m.spec.input for m in learner.models.models}
+    assert outputs == {"a"} and "b" not in inputs
 
 
 def test_same_seed_same_models_and_episodes():

@@ -99,6 +99,9 @@ def _chime_models(c: dict, env: Environment, seed: int):
     for key in ("chime.max_plan_length", "chime.random_length"):
         if c[key] > c["explore.max_primitives"]:
             raise ConfigError(f"{key} ({c[key]}) must be <= explore.max_primitives ({c['explore.max_primitives']})")
+    for name in c["chime.observables"]:
+        if name not in env.outcome_spaces:
+            raise ConfigError(f"chime.observables: unknown observable {name!r}; observables: {', '.join(env.outcome_spaces)}")
     return ModelSet({k[len("chime."):]: v for k, v in c.items() if k.startswith("chime.")}, seed)
 
 

@@ -73,6 +73,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.context_gain": _p(0.1, "a context space is added when it raises competence by this; a model's score is its competence minus this per context space", _unit()),
     "chime.novelty": _p(0.25, "a new model must explain this share of its data that no model of its output explains; a model that does not is dropped when another scores better", _unit()),
     "chime.refine_drop": _p(0.15, "a model whose competence falls this far below its best tries a context space", _unit()),
+    "chime.observables": _p([], "observable spaces CHIME may model (as outputs, inputs and start contexts); [] = all of the env's"),
     "chime.max_context": _p(2, "most context spaces of one model", _at_least(0)),
     "chime.max_plan_length": _p(10, "most primitives of one CHIME plan (an episode)", _at_least(1)),
     "chime.subgoal_steps": _p(3, "most planning steps spent on one subgoal (an input or a context to reach)", _at_least(1)),
@@ -120,8 +121,8 @@ def coerce(key: str, value: Any, default: Any) -> Any:
         if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
             return float(value)
     elif kind in (list, tuple):
-        if default and all(isinstance(d, str) for d in default) and isinstance(value, (list, tuple)):
-            if all(isinstance(v, str) for v in value):
+        if all(isinstance(d, str) for d in default):
+            if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
                 return list(value)
             raise ConfigError(f"{key}: expected a list of names, got {value!r}")
         if isinstance(value, (list, tuple)) and len(value) == len(default):

@@ -115,7 +115,8 @@ class ModelSet:
     # ------------------------------------------------------------ the hooks
     def start(self, learner) -> None:
         env = learner.env
-        self.spaces = dict(env.outcome_spaces)
+        keep = self.params.get("observables") or list(env.outcome_spaces)
+        self.spaces = {k: v for k, v in env.outcome_spaces.items() if k in keep}
         self.contexts = dict(env.context_spaces)
         self.store = Transitions(self.spaces, self.contexts, env.action_space, self.params["change_tolerance"])
         self.alias = {c: True for c in self.contexts}
