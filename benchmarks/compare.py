@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -32,31 +31,13 @@ def one_run(args: tuple[str, str, int, int, int, str]) -> str:
     env, algo, seed, episodes, eval_every, root = args
     from sgim import run_experiment
 
-    out = Path(root) / algo / f"seed-{seed}"
-    if (out / "summary.json").exists():
-        return str(out)
-    if out.exists():
-        import shutil
+    from report import run_folder
 
-        shutil.rmtree(out)
+    out = run_folder(root, algo, seed, "summary.json")
+    if out is None:
+        return str(Path(root) / algo / f"seed-{seed}")
     run_experiment(env, algo, episodes, out, seed=seed, eval_every=eval_every)
     return str(out)
-
-
-def machine() -> str:
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import numpy
-
-    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
-    return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}; "
-            f"load average at the end {load[0]:.2f}")
 
 
 def main(env: str = "arm-pen-joysticks", algorithms: str = "random,sagg-riac,im-pb", name: str = "impb_setup1",
@@ -77,7 +58,7 @@ def main(env: str = "arm-pen-joysticks", algorithms: str = "random,sagg-riac,im-
         for out in pool.map(one_run, jobs):
             print("done", out, flush=True)
     sys.path.insert(0, str(HERE))
-    from report import write_report
+    from report import machine, write_report
 
     command = f"python {script} " + " ".join(sys.argv[1:])
     write_report(root, algos, HERE / "results", a.name, command.strip(), machine(), focus=algos[-1])
