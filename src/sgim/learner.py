@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from .competence import competence, normalised_distance
+from .competence import goal_competence
 from .envs.base import Environment
 from .interest import InterestMap
 from .memory import Memory
@@ -103,16 +103,16 @@ class Learner:
             obs = self.env.execute(attempt.actions)                              # line 3
         else:
             attempt.actions, obs = attempt.run(self.env, context)               # line 3, closed loop
-        comp = np.nan
+        comp, raw_goal = np.nan, None
         if own and task is not None:
             comp = float(strategy.interest_measure(self))
         elif task is not None:
             space = self.env.outcome_spaces[task]                                # line 4
-            comp = float(competence(normalised_distance(space, space.denormalise(goal), obs.outcomes[task]), self.scale))
+            raw_goal = space.denormalise(goal)
+            comp = goal_competence(space, raw_goal, obs.outcomes[task], self.scale)
         episode = self.memory.add(attempt.actions, obs.outcomes, obs.changed,                  # line 5
                                   strategy=self._code[strategy.name], task=-1 if own else self._task_code.get(task, -1),
-                                  goal=None if goal is None or own else self.env.outcome_spaces[task].denormalise(goal),
-                                  competence=np.nan if own else comp, procedure=attempt.procedure,
+                                  goal=raw_goal, competence=np.nan if own else comp, procedure=attempt.procedure,
                                   teacher=self._teacher_code.get(attempt.teacher, -1))
         if self.models is not None:
             self.models.update(self, episode)                                    # line 5: M_T, L_T, H

@@ -19,6 +19,8 @@ class Box:
     low: np.ndarray
     high: np.ndarray
 
+    _checkpoint_transient = ("_range",)   # derived: recomputed when a checkpoint is loaded
+
     def __post_init__(self) -> None:
         low = np.asarray(self.low, dtype=float).reshape(-1)
         high = np.asarray(self.high, dtype=float).reshape(-1)
@@ -26,10 +28,17 @@ class Box:
             raise ValueError(f"box bounds must be two non-empty vectors of one length, got {low.shape} and {high.shape}")
         if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
             raise ValueError(f"box bounds must be finite with high > low, got low={low}, high={high}")
-        low.flags.writeable = False
-        high.flags.writeable = False
+        range_ = high - low
+        for a in (low, high, range_):
+            a.flags.writeable = False
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
+        object.__setattr__(self, "_range", range_)
+
+    def _checkpoint_restore(self) -> None:
+        range_ = self.high - self.low
+        range_.flags.writeable = False
+        object.__setattr__(self, "_range", range_)
 
     @property
     def dim(self) -> int:
@@ -37,7 +46,8 @@ class Box:
 
     @property
     def range(self) -> np.ndarray:
-        return self.high - self.low
+        """``high - low`` (computed once, read-only)."""
+        return self._range
 
     def normalise(self, x: np.ndarray) -> np.ndarray:
         """Map a point (or rows of points) of the box to the unit box."""
@@ -91,11 +101,13 @@ class ActionSpace(Box):
         Raises ``ValueError`` naming the problem (wrong shape, NaN/inf, out of bounds).
         A single primitive of shape (p,) is accepted as n = 1.
         """
-        a = np.asarray(actions, dtype=float)
+        a = np.array(actions, dtype=float)   # a copy: the caller's array is never returned
         if a.ndim == 1:
             a = a[None, :]
         if a.ndim != 2 or a.shape[1] != self.dim or a.shape[0] < 1:
             raise ValueError(f"a compound action must have shape (n, {self.dim}) with n >= 1, got {np.shape(actions)}")
+        if ((a >= self.low) & (a <= self.high)).all():   # the usual case, in one pass (NaN fails it)
+            return a
         if not np.all(np.isfinite(a)):
             raise ValueError("a compound action contains NaN or infinite values")
         if np.any(a < self.low - 1e-9) or np.any(a > self.high + 1e-9):

@@ -13,6 +13,12 @@ drawn each episode from the map's own generator:
 When every interest is zero the first and third modes fall back to the second.
 Goals are in the task's normalised unit box.  Tasks can be added at any
 episode (CHIME's emerging tasks).
+
+Per episode the map keeps its selection cheap: the mode is drawn from a
+precomputed cumulative distribution (the draw of ``rng.choice(3, p=p)``,
+without its checks), and the weights ``interest / cost`` of every leaf live in
+one array, rewritten one entry per update and rebuilt only when the leaves
+change (a split, a new task).
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ class InterestMap:
     """Region trees per (task, strategy) with progress-based selection (see the module docstring)."""
 
     MODES = ("interest", "random", "poor")
+    _checkpoint_transient = ("_weights",)   # derived from the leaves: None after a load, rebuilt on first use
 
     def __init__(self, costs: dict[str, float], rng: np.random.Generator, *, split_threshold: int = 50,
                  window: int = 20, candidate_cuts: int = 9, p_interest: float = 0.7, p_random: float = 0.2,
@@ -45,6 +52,8 @@ class InterestMap:
         total = p_interest + p_random + p_poor
         if abs(total - 1.0) > 1e-9:
             raise ValueError(f"interest.p_interest + interest.p_random + interest.p_poor must be 1, got {total:g}")
+        if min(p_interest, p_random, p_poor) < 0:
+            raise ValueError("interest.p_interest, interest.p_random and interest.p_poor must be >= 0")
         for name, cost in costs.items():
             if not cost > 0:
                 raise ValueError(f"strategy {name!r}: cost must be > 0, got {cost}")
@@ -54,10 +63,13 @@ class InterestMap:
         self.window = int(window)
         self.candidate_cuts = int(candidate_cuts)
         self.p = np.array([p_interest, p_random, p_poor])
+        self._mode_cdf = np.cumsum(self.p)
+        self._mode_cdf /= self._mode_cdf[-1]   # as Generator.choice normalises p
         self.poor_noise = float(poor_noise)
         self.dims: dict[str, int] = {}
         self.trees: dict[tuple[str, str], Region] = {}
         self.leaves: dict[tuple[str, str], list[Region]] = {}
+        self._weights: _LeafWeights | None = None
 
     @property
     def pairs(self) -> list[tuple[str, str]]:
@@ -74,10 +86,12 @@ class InterestMap:
                 root = Region(np.zeros(dim), np.ones(dim))
                 self.trees[(task, s)] = root
                 self.leaves[(task, s)] = [root]
+        self._weights = None
 
     # ---------------------------------------------------------------- selection
     def select(self) -> Choice:
-        mode = self.MODES[int(self.rng.choice(3, p=self.p))]
+        # = self.rng.choice(3, p=self.p), draw for draw
+        mode = self.MODES[int(self._mode_cdf.searchsorted(self.rng.random(), side="right"))]
         if mode != "random":
             pick = self._leaf_by_interest()
             if pick is not None:
@@ -94,20 +108,12 @@ class InterestMap:
         return Choice(strategy, task, self.rng.random(self.dims[task]), mode)
 
     def _leaf_by_interest(self):
-        keys, leaves, weights = [], [], []
-        for key, ls in self.leaves.items():
-            inv = 1.0 / self.costs[key[1]]
-            for leaf in ls:
-                if leaf.interest > 0:
-                    keys.append(key)
-                    leaves.append(leaf)
-                    weights.append(leaf.interest * inv)
-        if not weights:
-            return None
-        w = np.asarray(weights)
-        i = int(np.searchsorted(np.cumsum(w), self.rng.random() * w.sum(), side="right"))
-        i = min(i, len(w) - 1)
-        return keys[i], leaves[i]
+        """A ((task, strategy), leaf) drawn in proportion to interest / cost among the leaves of positive
+        interest, or None when there is none."""
+        if self._weights is None:
+            self._weights = _LeafWeights(self.leaves, self.costs)
+        i = self._weights.draw(self.rng)
+        return None if i is None else self._weights.items[i]
 
     # ------------------------------------------------------------------ update
     def update(self, strategy: str, task: str, goal: np.ndarray, competence: float) -> None:
@@ -115,14 +121,59 @@ class InterestMap:
         key = (task, strategy)
         leaf = self.trees[key].leaf_for(goal)
         leaf.add(goal, competence, self.window)
+        if self._weights is not None:
+            self._weights.set(leaf, self.costs[strategy])
         if len(leaf.goals) > self.split_threshold:
             children = leaf.split(self.window, self.candidate_cuts)
             if children is not None:
                 ls = self.leaves[key]
                 ls.remove(leaf)
                 ls.extend(children)
+                self._weights = None
 
     # ----------------------------------------------------------------- reading
     def interests(self) -> dict[tuple[str, str], float]:
         """Total interest / cost per (task, strategy)."""
         return {k: sum(l.interest for l in ls) / self.costs[k[1]] for k, ls in self.leaves.items()}
+
+
+class _LeafWeights:
+    """The selection weights of every leaf, in the order of ``InterestMap.leaves``: ``interest / cost`` where
+    the interest is > 0, else 0.
+
+    A draw picks a leaf of positive interest with the same arithmetic as summing
+    the positive weights alone: their cumulative sums are the same numbers
+    (adding a 0 changes no sum), the total is the sum of the positive weights,
+    and ``searchsorted(..., side="right")`` never lands on a weight of 0."""
+
+    def __init__(self, leaves: dict[tuple[str, str], list[Region]], costs: dict[str, float]) -> None:
+        self.items = [(key, leaf) for key, ls in leaves.items() for leaf in ls]
+        self.position = {id(leaf): i for i, (_, leaf) in enumerate(self.items)}
+        self.w = np.zeros(len(self.items))
+        self.positive = np.zeros(len(self.items), dtype=bool)
+        for i, ((_, strategy), leaf) in enumerate(self.items):
+            self._write(i, leaf.interest, costs[strategy])
+        self._cdf: np.ndarray | None = None
+
+    def _write(self, i: int, interest: float, cost: float) -> None:
+        positive = interest > 0
+        self.w[i] = interest * (1.0 / cost) if positive else 0.0
+        self.positive[i] = positive
+
+    def set(self, leaf: Region, cost: float) -> None:
+        """Rewrite the weight of ``leaf`` after its interest changed."""
+        self._write(self.position[id(leaf)], leaf.interest, cost)
+        self._cdf = None
+
+    def draw(self, rng: np.random.Generator) -> int | None:
+        """The position of a leaf drawn in proportion to its weight (one ``rng.random()``), or None (no draw)
+        when no leaf has a positive interest."""
+        if self._cdf is None:
+            pos = self.w[self.positive]
+            self._cdf = np.cumsum(self.w)
+            self._total = pos.sum()
+            self._last = int(np.flatnonzero(self.positive)[-1]) if pos.size else -1
+        if self._last < 0:
+            return None
+        i = int(self._cdf.searchsorted(rng.random() * self._total, side="right"))
+        return min(i, self._last)

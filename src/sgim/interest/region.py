@@ -20,13 +20,17 @@ from __future__ import annotations
 import numpy as np
 
 
-def progress(competences: np.ndarray, window: int) -> float:
-    """|mean of the newer half - mean of the older half| of the last ``window`` competences (0 below 2)."""
-    c = np.asarray(competences, dtype=float)[-window:]
-    if len(c) < 2:
+def progress(competences, window: int) -> float:
+    """|mean of the newer half - mean of the older half| of the last ``window`` competences (0 below 2).
+
+    ``competences`` is a list or an array.  Only the window is converted, and each mean is
+    ``np.add.reduce / n``, the arithmetic of ``np.mean`` without its overhead (the same bits)."""
+    c = competences[-window:]
+    n = len(c)
+    if n < 2:
         return 0.0
-    h = len(c) // 2
-    return float(abs(c[h:].mean() - c[:h].mean()))
+    h = n // 2
+    return abs(float(np.add.reduce(c[h:], dtype=float)) / (n - h) - float(np.add.reduce(c[:h], dtype=float)) / h)
 
 
 def split_score(n_left: int, n_right: int, progress_left: float, progress_right: float) -> float:
@@ -73,7 +77,7 @@ class Region:
         for j in range(g.shape[1]):
             for v in np.unique(np.quantile(g[:, j], qs)):
                 left = g[:, j] < v
-                nl = int(left.sum())
+                nl = int(np.count_nonzero(left))
                 if nl == 0 or nl == len(g):
                     continue
                 s = split_score(nl, len(g) - nl, progress(c[left], window), progress(c[~left], window))
@@ -100,8 +104,12 @@ class Region:
         lo_right = self.lo.copy()
         lo_right[j] = v
         left, right = Region(self.lo, hi_left), Region(lo_right, self.hi)
-        for u, c in zip(self.goals, self.competences):
-            (left if u[j] < v else right).add(u, c, window)
+        for u, c, is_left in zip(self.goals, self.competences, side.tolist()):
+            child = left if is_left else right
+            child.goals.append(u)
+            child.competences.append(c)
+        for child in (left, right):   # what adding the goals one by one leaves: the progress of them all
+            child.interest = progress(child.competences, window)
         self.split_dim, self.split_value, self.children = j, v, (left, right)
         self.goals, self.competences = [], []
         return left, right

@@ -145,6 +145,8 @@ class Memory:
         Returns ``(episode ids, costs, distances)``, each of length m; id -1 when
         the space has no data (or no episode short enough).
         """
+        if k == 1 and np.ndim(goals_u) == 1:
+            return self._best_mean_one(space, goals_u, gamma, max_primitives)
         d, ids = self.index[space].query(goals_u, k)
         m = len(d)
         if d.shape[1] == 0:
@@ -158,3 +160,16 @@ class Memory:
         best = ids[rows, j]
         c = cost[rows, j]
         return np.where(np.isfinite(c), best, -1), c, d[rows, j]
+
+    def _best_mean_one(self, space: str, goal_u: np.ndarray, gamma: float, max_primitives: int | None):
+        """:meth:`best_means` of one goal with k = 1 (the per-episode path of SAGG-RIAC's 1-NN): the same
+        arithmetic on the nearest episode alone."""
+        d, i = self.index[space].nearest(goal_u)
+        if i < 0:
+            return np.full(1, -1), np.full(1, np.inf), np.full(1, np.inf)
+        n = self.n_primitives[i]
+        cost = length_cost(d, n, gamma)
+        if max_primitives is not None and not n <= max_primitives:
+            cost = np.inf
+        ok = bool(np.isfinite(cost))
+        return np.array([i if ok else -1]), np.array([cost], dtype=float), np.array([d])

@@ -87,11 +87,32 @@ class NNIndex:
         i = np.take_along_axis(i, order, axis=1)
         return d, self.ids[i]
 
+    def nearest(self, x: np.ndarray) -> tuple[float, int]:
+        """The nearest point of one query ``x`` (dim,): ``(distance, id)``, ``(inf, -1)`` when empty.
+
+        The same answer as ``query(x, 1)`` (the tree wins a tie with the buffer, and the buffer's
+        first point a tie within it), without building arrays: the per-episode path."""
+        best_d, best_i = np.inf, -1
+        if self.tree is not None:
+            best_d, best_i = self.tree.query(x)
+        if self.n > self.n_tree:
+            diff = self.points[self.n_tree: self.n] - x
+            d = np.sqrt(np.einsum("bj,bj->b", diff, diff))
+            j = int(d.argmin())
+            if d[j] < best_d or best_i < 0:
+                best_d, best_i = d[j], self.n_tree + j
+        if best_i < 0:
+            return np.inf, -1
+        return float(best_d), int(self.ids[best_i])
+
     def _query_one(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """One query point: the same answer as :meth:`query`, with less overhead (the per-episode path)."""
         k = min(int(k), self.n)
         if k <= 0:
             return np.empty(0), np.empty(0, dtype=np.int64)
+        if k == 1:
+            d1, i1 = self.nearest(x)
+            return np.array([d1]), np.array([i1], dtype=np.int64)
         diff = self.points[self.n_tree: self.n] - x
         d = np.sqrt(np.einsum("bj,bj->b", diff, diff))
         i = np.arange(self.n_tree, self.n)
