@@ -169,10 +169,10 @@ class _LeafWeights:
         """The position of a leaf drawn in proportion to its weight (one ``rng.random()``), or None (no draw)
         when no leaf has a positive interest."""
         if self._cdf is None:
-            pos = self.w[self.positive]
-            self._cdf = np.cumsum(self.w)
-            self._total = pos.sum()
-            self._last = int(np.flatnonzero(self.positive)[-1]) if pos.size else -1
+            where = self.positive.nonzero()[0]
+            self._cdf = self.w.cumsum()
+            self._total = self.w[where].sum()
+            self._last = int(where[-1]) if where.size else -1
         if self._last < 0:
             return None
         i = int(self._cdf.searchsorted(rng.random() * self._total, side="right"))

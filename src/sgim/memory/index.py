@@ -10,6 +10,8 @@ O(log N + sqrt N): exact answers, never a rebuild per episode.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -37,7 +39,7 @@ class NNIndex:
         self.points[self.n] = point
         self.ids[self.n] = id_
         self.n += 1
-        if self.n - self.n_tree > max(self.min_buffer, 2.0 * np.sqrt(self.n)):
+        if self.n - self.n_tree > max(self.min_buffer, 2.0 * math.sqrt(self.n)):
             self.n_tree = self.n
             self._build_tree()
 
