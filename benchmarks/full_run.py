@@ -2,7 +2,7 @@
 
     make bench-full-run        # = python benchmarks/full_run.py [--algo sgim-pb --episodes 25000]
 
-Two runs of the same command in this process: one timed (wall clock, no
+Two runs of the same command in this process: one timed (wall clock and CPU time, no
 profiler), one under cProfile, whose time is split into environment,
 inference (nearest neighbours, procedures, strategies), interest map,
 evaluation, checkpoints and the rest.  Writes benchmarks/results/full_run.md
@@ -37,15 +37,16 @@ PARTS = [
 ]
 
 
-def run_once(algo: str, episodes: int, eval_every: int) -> float:
+def run_once(algo: str, episodes: int, eval_every: int) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of this process) of one run."""
     from sgim import run_experiment
 
     out = Path(tempfile.mkdtemp()) / "run"
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     run_experiment("arm-pen-joysticks", algo, episodes, out, seed=0, eval_every=eval_every)
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
     shutil.rmtree(out.parent)
-    return wall
+    return wall, cpu
 
 
 def split(stats: pstats.Stats) -> tuple[dict[str, float], float]:
@@ -71,10 +72,10 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=1000)
     a = parser.parse_args()
     load_before = os.getloadavg()
-    wall = run_once(a.algo, a.episodes, a.eval_every)
+    wall, cpu_s = run_once(a.algo, a.episodes, a.eval_every)
     profiler = cProfile.Profile()
     profiler.enable()
-    profiled = run_once(a.algo, a.episodes, a.eval_every)
+    profiled, _ = run_once(a.algo, a.episodes, a.eval_every)
     profiler.disable()
     parts, total = split(pstats.Stats(profiler))
     parts["the rest (loop, competence, logging)"] = max(0.0, total - sum(parts.values()))
@@ -89,7 +90,8 @@ def main() -> None:
         f"load average before {load_before[0]:.2f}, after {os.getloadavg()[0]:.2f} (the run uses one core).", "",
         f"{a.algo} on arm-pen-joysticks, {a.episodes} episodes, evaluation every {a.eval_every} "
         f"(600 test goals each), checkpoints every 1,000 episodes:", "",
-        f"- wall time: **{wall:.1f} s** (target: under 60 s); under cProfile {profiled:.1f} s",
+        f"- wall time: **{wall:.1f} s** (target: under 60 s); CPU time of the process {cpu_s:.1f} s (less "
+        f"sensitive to the other jobs on a shared machine); under cProfile {profiled:.1f} s (wall)",
         "", "Where the time goes (share of the profiled run, cumulative time of each part):", "",
         "| part | share |", "|---|---|",
     ]
