@@ -93,7 +93,7 @@ class NNIndex:
         """The nearest point of one query ``x`` (dim,): ``(distance, id)``, ``(inf, -1)`` when empty.
 
         The same answer as ``query(x, 1)`` (the tree wins a tie with the buffer, and the buffer's
-        first point a tie within it), without building arrays: the per-episode path."""
+        first point a tie within it), without the merge and the sort of :meth:`query`: the per-episode path."""
         best_d, best_i = np.inf, -1
         if self.tree is not None:
             best_d, best_i = self.tree.query(x)
