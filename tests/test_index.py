@@ -45,3 +45,36 @@ def test_tree_is_not_rebuilt_every_insertion():
 def test_empty_index_answers_nothing():
     d, ids = NNIndex(2).query(np.zeros(2), 3)
     assert d.shape == (1, 0) and ids.shape == (1, 0)
+
+
+def _query_one_by_sort(index, x, k):
+    """main's single-query path: tree and buffer merged by a stable sort (the tree first on ties)."""
+    diff = index.points[index.n_tree: index.n] - x
+    d = np.sqrt(np.einsum("bj,bj->b", diff, diff))
+    i = np.arange(index.n_tree, index.n)
+    if index.tree is not None:
+        dt, it = index.tree.query(x, k=min(k, index.n_tree))
+        d, i = np.concatenate([np.atleast_1d(dt), d]), np.concatenate([np.atleast_1d(it), i])
+    order = np.argsort(d, kind="stable")[:k]
+    return d[order], index.ids[i[order]]
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(1, 600), dim=st.integers(1, 3), seed=st.integers(0, 2**31))
+def test_nearest_is_query_of_one_bit_for_bit(n, dim, seed):
+    rng = np.random.default_rng(seed)
+    pts = np.round(rng.random((n, dim)), 1)        # a coarse grid: many exact ties, tree and buffer
+    index = NNIndex(dim, capacity=4, min_buffer=16)
+    for i, p in enumerate(pts):
+        index.add(p, 1000 + i)
+        if i % 37 == 0:
+            for x in np.round(rng.random((5, dim)), 1):
+                d, id_ = index.nearest(x)
+                rd, rid = _query_one_by_sort(index, x, 1)
+                assert (d, id_) == (rd[0], rid[0])
+                qd, qid = index.query(x, 1)
+                assert (qd[0, 0], qid[0, 0]) == (d, id_)
+
+
+def test_nearest_of_an_empty_index():
+    assert NNIndex(2).nearest(np.zeros(2)) == (np.inf, -1)

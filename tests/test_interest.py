@@ -117,3 +117,65 @@ def test_regions_split_as_goals_arrive():
     assert len(leaves) >= 10
     assert all(len(l.goals) <= 10 for l in leaves)
     assert sum(len(l.goals) for l in leaves) == 200
+
+
+def test_progress_has_the_bits_of_np_mean():
+    rng = np.random.default_rng(4)
+    for _ in range(2000):
+        c = np.exp(-3 * rng.random(int(rng.integers(0, 45))))
+        w = np.asarray(c, dtype=float)[-20:]
+        h = len(w) // 2
+        expected = float(abs(w[h:].mean() - w[:h].mean())) if len(w) >= 2 else 0.0
+        assert progress(list(c), 20) == expected
+        assert progress(c, 20) == expected
+
+
+def _main_leaf_by_interest(im):
+    """main's leaf draw, the reference of the cached one: the weights rebuilt over every leaf at each draw."""
+    keys, leaves, weights = [], [], []
+    for key, ls in im.leaves.items():
+        for leaf in ls:
+            if leaf.interest > 0:
+                keys.append(key)
+                leaves.append(leaf)
+                weights.append(leaf.interest * (1.0 / im.costs[key[1]]))
+    if not weights:
+        return None
+    w = np.asarray(weights)
+    i = min(int(np.searchsorted(np.cumsum(w), im.rng.random() * w.sum(), side="right")), len(w) - 1)
+    return keys[i], leaves[i]
+
+
+def test_mode_draw_is_rng_choice_draw_for_draw():
+    for p in ([0.7, 0.2, 0.1], [0.0, 1.0, 0.0], [0.1, 0.1, 0.8], [1 / 3, 1 / 3, 1 / 3]):
+        im = _map({"s": 1.0}, p_interest=p[0], p_random=p[1], p_poor=p[2])
+        ref = np.random.default_rng(0)
+        for _ in range(3000):
+            expected = int(ref.choice(3, p=im.p))
+            assert int(im._mode_cdf.searchsorted(im.rng.random(), side="right")) == expected
+
+
+def test_cached_leaf_weights_draw_what_main_drew():
+    """Two maps fed the same goals (splits, a task added midway): from the same generator state, the
+    cached weights pick the same leaf as main's rebuilt list, with the same draws."""
+    ours, ref = (_map({"a": 1.0, "b": 3.0}, split_threshold=12) for _ in range(2))
+    for im in (ours, ref):
+        im.add_task("x", 2, ["a", "b"])
+    rng = np.random.default_rng(5)
+    for episode in range(1500):
+        if episode == 700:
+            for im in (ours, ref):
+                im.add_task("y", 1, ["a"])
+        ref.rng.bit_generator.state = ours.rng.bit_generator.state
+        got, expected = ours._leaf_by_interest(), _main_leaf_by_interest(ref)
+        assert (got is None) == (expected is None)
+        if got is not None:
+            assert got[0] == expected[0]
+            assert np.array_equal(got[1].lo, expected[1].lo) and np.array_equal(got[1].hi, expected[1].hi)
+        assert ours.rng.bit_generator.state == ref.rng.bit_generator.state
+        task = "y" if episode >= 700 and rng.random() < 0.3 else "x"
+        strategy = "a" if task == "y" or rng.random() < 0.5 else "b"
+        goal, comp = rng.random(ours.dims[task]), rng.random()
+        for im in (ours, ref):
+            im.update(strategy, task, goal, comp)
+    assert sum(len(ls) for ls in ours.leaves.values()) > 20

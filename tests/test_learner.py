@@ -66,3 +66,32 @@ def test_keyword_overrides_and_errors():
     assert learner.interest.window == 30
     with pytest.raises(ConfigError, match="unknown parameter"):
         make_learner("sagg-riac", "arm-pen-joysticks", bogus=1)
+
+
+def test_goal_competence_has_the_bits_of_competence_of_normalised_distance():
+    from sgim.competence import competence, goal_competence, normalised_distance
+    from sgim.spaces import OutcomeSpace
+
+    rng = np.random.default_rng(6)
+    for dim in (1, 2, 3, 9):
+        space = OutcomeSpace(-rng.random(dim) * 3, rng.random(dim) * 5 + 0.1, name="s")
+        for _ in range(300):
+            goal = space.denormalise(rng.random(dim))
+            reached = space.sample(rng)
+            if rng.random() < 0.1:
+                reached[0] = np.nan
+            for scale in (0.25, 1.0):
+                expected = float(competence(normalised_distance(space, goal, reached), scale))
+                assert goal_competence(space, goal, reached, scale) == expected
+
+
+def test_best_means_of_one_goal_with_k_1_is_the_batched_answer():
+    learner = make_learner("im-pb", "arm-pen-joysticks", seed=1).run(400)
+    m, rng = learner.memory, np.random.default_rng(7)
+    for space in m.names:
+        for budget in (None, 1, 2, 4):
+            for g in rng.random((20, m.spaces[space].dim)):
+                one = m.best_means(space, g, 1, learner.gamma, budget)
+                batched = m.best_means(space, g[None, :], 1, learner.gamma, budget)
+                for a, b in zip(one, batched):
+                    assert a.shape == b.shape == (1,) and a.dtype == b.dtype and np.array_equal(a, b)

@@ -37,3 +37,23 @@ def test_compound_action_validation(bad, message):
 def test_single_primitive_is_a_compound_of_one():
     space = ActionSpace(-np.ones(6), np.ones(6))
     assert space.check_compound(np.zeros(6)).shape == (1, 6)
+
+
+def test_compound_action_is_a_copy_clipped_within_the_tolerance():
+    space = ActionSpace(-np.ones(2), np.ones(2))
+    a = np.array([[0.5, -0.25]])
+    out = space.check_compound(a)
+    assert out is not a and np.array_equal(out, a)
+    out[0, 0] = 0.0
+    assert a[0, 0] == 0.5
+    edge = np.array([[1.0 + 5e-10, -1.0 - 5e-10]])
+    assert np.array_equal(space.check_compound(edge), [[1.0, -1.0]])
+    with pytest.raises(ValueError, match="NaN"):
+        space.check_compound(np.array([[np.inf, 0.0]]))
+
+
+def test_range_is_computed_once_and_read_only():
+    box = Box([-1.0, 0.0], [1.0, 4.0])
+    assert box.range is box.range and np.array_equal(box.range, [2.0, 4.0])
+    with pytest.raises(ValueError):
+        box.range[0] = 1.0
