@@ -69,7 +69,7 @@ def main() -> None:
         done = cache / f"{algo}-{a.max}.json"   # finished runs are reused: delete to rerun
         if a.rerun or not done.exists():
             out = subprocess.run([sys.executable, __file__, "--child", algo, "--max", str(a.max)],
-                                 capture_output=True, text=True, check=True)
+                                 stdout=subprocess.PIPE, text=True, check=True)   # its progress goes to stderr
             tmp = done.with_suffix(".tmp")
             tmp.write_text(out.stdout)
             tmp.replace(done)
