@@ -51,11 +51,13 @@ def one_run(args: tuple) -> str:
     out.mkdir(parents=True)
     learner = make_learner(algo, ENV, seed=seed)
     goals = load_test_goals(ENV)
-    evals, t_train, t_eval = {}, 0.0, 0.0
+    evals, data, t_train, t_eval = {}, {}, 0.0, 0.0
     for target in sorted(set(eval_at) | {episodes}):
         t0 = time.perf_counter()
         learner.run(target - learner.episode)
         t1 = time.perf_counter()
+        if learner.models is not None:
+            data[str(target)] = data_counts(learner.models.store, learner.env)
         distances: dict = {}
         scores = evaluate(learner, goals, make_env(ENV), distances=distances)
         t_train, t_eval = t_train + t1 - t0, t_eval + time.perf_counter() - t1
@@ -69,11 +71,34 @@ def one_run(args: tuple) -> str:
 
         result["events"] = learner.models.summary()
         result["active"] = learner.models.active_models()
+        result["data"] = data
         title = f"chime on {ENV}, seed {seed}, {episodes} episodes"
         hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title)
         timeline_figure(learner.models, episodes, out / "chime_timeline.png", title)
     (out / "result.json").write_text(json.dumps(result))
     return str(out)
+
+
+def data_counts(store, env) -> dict:
+    """What CHIME's training primitives did: how many moved the robot and each cylinder, both cylinders, a cylinder
+    that the robot's path (a straight segment from its start to its end) never came within robot radius + largest
+    cylinder radius + 2 u of (so it was pushed by the other cylinder: a proxy), and changed the button."""
+    n = store.n
+    before, after = store.before, store.after
+    moved = {k: np.abs(after[k][:n] - before[k][:n]).max(axis=1) > env.tolerance for k in ("robot",) + OBJECTS}
+    a, b = before["robot"][:n], after["robot"][:n]
+    ab = b - a
+    reach = env.physics.robot_radius + env._params["cylinder_radius"][1] + 2.0
+    away = {}
+    for k in OBJECTS:
+        c = before[k][:n]
+        t = np.clip(((c - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-9), 0.0, 1.0)
+        away[k] = moved[k] & (np.linalg.norm(a + t[:, None] * ab - c, axis=1) > reach)
+    button = after["button"][:n, 0] - before["button"][:n, 0]
+    return {"primitives": int(n), **{f"moved {k}": int(v.sum()) for k, v in moved.items()},
+            "moved both cylinders": int((moved[OBJECTS[0]] & moved[OBJECTS[1]]).sum()),
+            **{f"{k} moved away from the robot's path": int(v.sum()) for k, v in away.items()},
+            "button pressed": int((button > 0).sum()), "button released": int((button < 0).sum())}
 
 
 def start_distances() -> dict[str, np.ndarray]:
@@ -135,6 +160,19 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
         active = "; ".join(f"{model_label(m)} {m['competence']:.2f}" + (" (controllable)" if m["controllable"] else "")
                            for m in r["active"])
         lines += ["", f"Final: {active}", ""]
+    counted = [r for r in runs.get("chime", []) if "data" in r]
+    if counted:
+        keys = list(counted[0]["data"][str(episodes)])
+        lines += ["### What CHIME's training primitives did (per seed)", "",
+                  "A cylinder *moved away from the robot's path* moved although the robot's path (a straight segment "
+                  "from its start to its end) never came within robot radius + largest cylinder radius + 2 u of it: "
+                  "it was pushed by the other cylinder (a proxy).  A candidate model needs `chime.min_data` = 50 "
+                  "points where its output (and its input) changed.", "",
+                  "| seed | episodes | " + " | ".join(keys) + " |", "|---:|---:|" + "---:|" * len(keys)]
+        for r in counted:
+            for at, got in sorted(r["data"].items(), key=lambda kv: int(kv[0])):
+                lines.append(f"| {r['seed']} | {at} | " + " | ".join(str(got[k]) for k in keys) + " |")
+        lines.append("")
     if first:
         lines += ["### Order of discovery", "", "| output | first model discovered at episode (per seed) | seeds |",
                   "|---|---|---:|"]
@@ -153,6 +191,14 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
                 p = mannwhitneyu(per["chime"], per[a], alternative="less").pvalue
                 tests.append(f"{a} {p:.3f}")
         lines.append(f"| {space} | " + " | ".join(mean_sem(per[a]) for a in algos) + f" | {', '.join(tests)} |")
+    points = sorted({int(t) for a in algos for r in runs[a] for t in r["evals"]})
+    if len(points) > 1:
+        lines += ["", "Test error at each evaluation (mean +- sem over seeds):", "",
+                  "| space | algorithm | " + " | ".join(f"ep {t}" for t in points) + " |", "|---|---|" + "---:|" * len(points)]
+        for space in spaces:
+            for a in algos:
+                lines.append(f"| {space} | {a} | " + " | ".join(
+                    mean_sem([r["evals"][str(t)]["error"][space] for r in runs[a]]) for t in points) + " |")
     lines += ["", "Mean number of primitives used on the test goals:", "",
               "| space | " + " | ".join(algos) + " |", "|---|" + "---:|" * len(algos)]
     for space in spaces:
