@@ -75,16 +75,23 @@ def model_label(e: dict) -> str:
     return f"{e['output']} <- {', '.join(e['inputs'])}{ctx} ({e['form']})"
 
 
+def train_total(root: Path, envs: list[str], seeds: int) -> float:
+    return sum(json.loads((root / e / f"seed-{s}" / "result.json").read_text())["train_s"]
+               for e in envs for s in range(seeds))
+
+
 def report(root: Path, envs: list[str], seeds: int, episodes: int, command: str, wall: float) -> str:
     from report import machine
 
     lines = [f"# CHIME on Setup1 (arm-pen-joysticks) and Setup2 (arm-sounds), {episodes} episodes, {seeds} seeds", "",
              f"Command: `{command}`  ", f"Machine: {machine()} (shared with other jobs)  ",
-             f"Wall time of the benchmark: {wall / 60:.1f} min (finished runs reused: see the script).", "",
+             f"Wall time of this invocation: {wall / 60:.1f} min (finished runs reused: see the script); training "
+             f"time summed over the runs: {train_total(root, envs, seeds) / 60:.1f} min.", "",
              "CHIME starts with no task and no model and discovers its models among all the outcome spaces of the",
              "environment (default `chime.*` parameters, the same as on Setup3).  An edge `output <- input` is",
              "*modelled* when a model of that output with that input, or with that input's value at the start of the",
-             "primitive as a context (`pen@start`), was discovered or refined.", ""]
+             "primitive as a context (`pen@start`), was discovered or refined; `(c)`: only as a context (e.g.",
+             "drawing <- hand \\| pen@start models drawing <- pen only through the pen's start).", ""]
     for env in envs:
         runs = [json.loads((root / env / f"seed-{s}" / "result.json").read_text()) for s in range(seeds)]
         lines += [f"## {env}", "", "### Known hierarchy edges: episode first modelled, per seed", "",
@@ -95,13 +102,16 @@ def report(root: Path, envs: list[str], seeds: int, episodes: int, command: str,
             for e in r["events"]:
                 if e["event"] not in ("discovered", "refined"):
                     continue
-                uses = set(e["inputs"]) | {c[: -len("@start")] for c in e["context"] if c.endswith("@start")}
-                for u in uses:
+                uses = {u: "" for u in e["inputs"]}
+                for c in e["context"]:
+                    if c.endswith("@start"):
+                        uses.setdefault(c[: -len("@start")], " (c)")
+                for u, how in uses.items():
                     if u != e["output"]:
-                        found_edges.setdefault((e["output"], u), [None] * len(runs))
+                        cells = found_edges.setdefault((e["output"], u), [None] * len(runs))
                         i = runs.index(r)
-                        if found_edges[(e["output"], u)][i] is None:
-                            found_edges[(e["output"], u)][i] = e["episode"]
+                        if cells[i] is None or (cells[i].endswith("(c)") and not how):
+                            cells[i] = f"{e['episode']}{how}"
         for edge in KNOWN[env]:
             cells = found_edges.get(edge, [None] * len(runs))
             lines.append(f"| {edge[0]} <- {edge[1]} | " + " | ".join("-" if c is None else str(c) for c in cells) + " |")
@@ -117,12 +127,9 @@ def report(root: Path, envs: list[str], seeds: int, episodes: int, command: str,
         lines += ["", f"### Data: primitives that changed each space (mean over seeds, of "
                   f"{np.mean([r['transitions'] for r in runs]):.0f} primitives)", "",
                   "| space | changed | and the input of its known edge changed too |", "|---|---:|---:|"]
-        lower = {o: i for o, i in KNOWN[env]}
         for k in names:
-            pair = lower.get(k)
-            cell = "-"
-            if pair is not None and pair != "actions":
-                cell = f"{np.mean([r['pairs'][f'{k} <- {pair}'] for r in runs]):.0f} ({pair})"
+            ins = [i for o, i in KNOWN[env] if o == k and i != "actions"]
+            cell = ", ".join(f"{np.mean([r['pairs'][f'{k} <- {i}'] for r in runs]):.0f} ({i})" for i in ins) or "-"
             lines.append(f"| {k} | {np.mean([r['changed'][k] for r in runs]):.0f} | {cell} |")
         lines += ["", f"A candidate model needs `chime.min_data` = {runs[0]['min_data']} points where both its input "
                   "and its output changed.", ""]
