@@ -13,7 +13,9 @@ shipped test goals (goal i from ``env.reset(seed=i)``) at the end, and at
 ``--eval-at`` episodes.  Object goals are split into *near* (the object starts
 at most ``--far`` units from the goal, about one push) and *far* ones.  The
 report benchmarks/results/chime_setup3.md gives the discovered models and
-the episode of each event per seed, the order of discovery, the final test
+the episode of each event per seed, what CHIME's training primitives did at each
+evaluation (robot and cylinder moves, a cylinder pushed by the other, button presses), the
+order of discovery, the final test
 error per space (mean +- sem over seeds, one-sided Mann-Whitney U: CHIME
 lower), the near/far object errors, the machine and the command.  A
 hand-written section starting ``## Findings`` at its end is kept when the
@@ -132,7 +134,9 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
 
     runs = {a: [json.loads((root / a / f"seed-{s}" / "result.json").read_text()) for s in range(seeds)] for a in algos}
     spaces = list(runs[algos[0]][0]["evals"][str(episodes)]["error"])
-    lines = [f"# CHIME vs Random vs SAGG-RIAC on Setup3 (mobile-push), {episodes} episodes, {seeds} seeds", "",
+    names = {"chime": "CHIME", "random": "Random", "sagg-riac": "SAGG-RIAC"}
+    title = " vs ".join(names.get(a, a) for a in algos)
+    lines = [f"# {title} on Setup3 (mobile-push), {episodes} episodes, {seeds} seed{'s' if seeds > 1 else ''}", "",
              f"Command: `{command}`  ", f"Machine: {machine()} (shared with other jobs)  ",
              f"Wall time of the benchmark: {wall / 60:.1f} min (finished runs reused: see the script).", ""]
     lines += ["CHIME starts with no task and discovers its models among all observables; Random and SAGG-RIAC are",

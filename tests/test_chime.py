@@ -194,3 +194,13 @@ def test_cli_run_writes_discovered_models_and_figures(tmp_path):
     assert events and {"episode", "inputs", "output", "context", "competence", "event"} <= set(events[0])
     assert any(e["output"] == "robot" and e["event"] == "discovered" for e in events)
     assert (out / "chime_hierarchy.png").stat().st_size > 0 and (out / "chime_timeline.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds"])
+def test_on_setup1_and_setup2_the_hand_is_found_first_from_the_primitives(name):
+    """CHIME runs unchanged on the arm environments and models their bottom level, hand <- actions (episode 185-260
+    in every seed of benchmarks/results/chime_setups12.md), before anything else."""
+    learner = make_learner("chime", name, seed=0).run(300)
+    found = [e for e in learner.models.events if e["event"] == "discovered"]
+    assert found and found[0]["output"] == "hand" and found[0]["inputs"] == ["actions"]
+    assert "hand" in learner.tasks
