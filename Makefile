@@ -49,3 +49,6 @@ bench-scaling: $(VENV)/.installed
 .PHONY: bench-chime
 bench-chime: $(VENV)/.installed
 	$(BIN)/python benchmarks/chime_setup3.py
+.PHONY: bench-chime-setups12
+bench-chime-setups12: $(VENV)/.installed
+	$(BIN)/python benchmarks/chime_setups12.py
