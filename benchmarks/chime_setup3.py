@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-FINDINGS = "\n## Findings"   # a hand-written section of the report, kept when the report is written again
 ENV = "mobile-push"
 OBJECTS = ("cylinder1", "cylinder2")
 
@@ -253,9 +252,9 @@ def main() -> None:
     results = HERE / "results"
     results.mkdir(exist_ok=True)
     target = results / f"{a.name}.md"
-    if target.exists() and FINDINGS in target.read_text():      # the hand-written analysis is kept
-        text += target.read_text()[target.read_text().index(FINDINGS):]
-    target.write_text(text)
+    from report import write_results
+
+    write_results(target, text)                 # keeps the hand-written Findings
     if "chime" in algos:
         for fig in ("chime_hierarchy.png", "chime_timeline.png"):
             shutil.copy(root / "chime" / "seed-0" / fig, results / f"{a.name}_{fig.replace('chime_', '')}")

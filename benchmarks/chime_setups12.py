@@ -28,7 +28,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-FINDINGS = "\n## Findings"
 # the environments' documented hierarchies, as (output, input) edges; "actions" are the primitives
 KNOWN = {
     "arm-pen-joysticks": [("hand", "actions"), ("pen", "hand"), ("drawing", "pen"), ("joystick1", "hand"),
@@ -165,9 +164,9 @@ def main() -> None:
     results = HERE / "results"
     results.mkdir(exist_ok=True)
     target = results / f"{a.name}.md"
-    if target.exists() and FINDINGS in target.read_text():      # the hand-written analysis is kept
-        text += target.read_text()[target.read_text().index(FINDINGS):]
-    target.write_text(text)
+    from report import write_results
+
+    write_results(target, text)                 # keeps the hand-written Findings
     print(text)
 
 

@@ -26,6 +26,23 @@ def run_folder(root: str | Path, algo: str, seed: int, marker: str) -> Path | No
     return out
 
 
+FINDINGS = "\n## Findings"   # a hand-written section of a results file, from this heading to the end
+
+
+def write_results(path: Path, text: str) -> Path:
+    """Write a results file atomically, keeping its hand-written Findings section (from the ``## Findings``
+    heading to the end) when the tables above it are written again."""
+    path = Path(path)
+    if path.exists():
+        old = path.read_text()
+        if FINDINGS in old:
+            text = text.rstrip("\n") + "\n" + old[old.index(FINDINGS):]
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
+
+
 def machine() -> str:
     """Cores, CPU model, Python and numpy versions, and the load average now (the machine is shared)."""
     import os
@@ -162,6 +179,4 @@ def write_report(root: Path, algos: list[str], results: Path, name: str, command
                          for t in teachers + ["none"]]
                 lines.append(f"| {space} | " + " | ".join(f"{c:.3f}" for c in cells) + " |")
     lines += ["", f"![learning curves]({name}_curves.png)", ""]
-    path = results / f"{name}.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_results(results / f"{name}.md", "\n".join(lines) + "\n")
