@@ -112,8 +112,7 @@ class InterestMap:
         interest, or None when there is none."""
         if self._weights is None:
             self._weights = _LeafWeights(self.leaves, self.costs)
-        i = self._weights.draw(self.rng)
-        return None if i is None else self._weights.items[i]
+        return self._weights.draw(self.rng)
 
     # ------------------------------------------------------------------ update
     def update(self, strategy: str, task: str, goal: np.ndarray, competence: float) -> None:
@@ -122,14 +121,15 @@ class InterestMap:
         leaf = self.trees[key].leaf_for(goal)
         leaf.add(goal, competence, self.window)
         if self._weights is not None:
-            self._weights.set(leaf, self.costs[strategy])
+            self._weights.set(key, leaf, self.costs[strategy])
         if len(leaf.goals) > self.split_threshold:
             children = leaf.split(self.window, self.candidate_cuts)
             if children is not None:
                 ls = self.leaves[key]
                 ls.remove(leaf)
                 ls.extend(children)
-                self._weights = None
+                if self._weights is not None:
+                    self._weights.split(key, leaf, children, self.costs[strategy])
 
     # ----------------------------------------------------------------- reading
     def interests(self) -> dict[tuple[str, str], float]:
@@ -144,15 +144,26 @@ class _LeafWeights:
     A draw picks a leaf of positive interest with the same arithmetic as summing
     the positive weights alone: their cumulative sums are the same numbers
     (adding a 0 changes no sum), the total is the sum of the positive weights,
-    and ``searchsorted(..., side="right")`` never lands on a weight of 0."""
+    and ``searchsorted(..., side="right")`` never lands on a weight of 0.
+
+    So a split need not rebuild the array (O(number of leaves) in Python): the
+    parent's slot stays with weight 0 and its children are inserted at the end
+    of their (task, strategy)'s segment, which keeps the order of the live
+    leaves (``ls.remove(leaf); ls.extend(children)``) and every draw."""
 
     def __init__(self, leaves: dict[tuple[str, str], list[Region]], costs: dict[str, float]) -> None:
-        self.items = [(key, leaf) for key, ls in leaves.items() for leaf in ls]
-        self.position = {id(leaf): i for i, (_, leaf) in enumerate(self.items)}
-        self.w = np.zeros(len(self.items))
-        self.positive = np.zeros(len(self.items), dtype=bool)
-        for i, ((_, strategy), leaf) in enumerate(self.items):
-            self._write(i, leaf.interest, costs[strategy])
+        self.keys = list(leaves)
+        self.slots = {key: list(ls) for key, ls in leaves.items()}          # per key, dead parents included
+        self.position = {id(leaf): i for ls in self.slots.values() for i, leaf in enumerate(ls)}
+        self.w = np.zeros(sum(len(ls) for ls in self.slots.values()))
+        self.positive = np.zeros(len(self.w), dtype=bool)
+        self.start: dict[tuple[str, str], int] = {}
+        i = 0
+        for key in self.keys:
+            self.start[key] = i
+            for leaf in self.slots[key]:
+                self._write(i, leaf.interest, costs[key[1]])
+                i += 1
         self._cdf: np.ndarray | None = None
 
     def _write(self, i: int, interest: float, cost: float) -> None:
@@ -160,14 +171,31 @@ class _LeafWeights:
         self.w[i] = interest * (1.0 / cost) if positive else 0.0
         self.positive[i] = positive
 
-    def set(self, leaf: Region, cost: float) -> None:
+    def set(self, key: tuple[str, str], leaf: Region, cost: float) -> None:
         """Rewrite the weight of ``leaf`` after its interest changed."""
-        self._write(self.position[id(leaf)], leaf.interest, cost)
+        self._write(self.start[key] + self.position[id(leaf)], leaf.interest, cost)
         self._cdf = None
 
-    def draw(self, rng: np.random.Generator) -> int | None:
-        """The position of a leaf drawn in proportion to its weight (one ``rng.random()``), or None (no draw)
-        when no leaf has a positive interest."""
+    def split(self, key: tuple[str, str], leaf: Region, children: tuple[Region, Region], cost: float) -> None:
+        """``leaf`` became ``children``: its slot keeps weight 0, theirs go at the end of ``key``'s segment."""
+        self._write(self.start[key] + self.position.pop(id(leaf)), 0.0, cost)
+        slots = self.slots[key]
+        end = self.start[key] + len(slots)
+        for child in children:
+            self.position[id(child)] = len(slots)
+            slots.append(child)
+        n = len(children)
+        self.w = np.insert(self.w, end, np.zeros(n))
+        self.positive = np.insert(self.positive, end, np.zeros(n, dtype=bool))
+        for other in self.keys[self.keys.index(key) + 1:]:
+            self.start[other] += n
+        for j, child in enumerate(children):
+            self._write(end + j, child.interest, cost)
+        self._cdf = None
+
+    def draw(self, rng: np.random.Generator) -> tuple[tuple[str, str], Region] | None:
+        """A (key, leaf) drawn in proportion to its weight (one ``rng.random()``), or None (no draw) when no
+        leaf has a positive interest."""
         if self._cdf is None:
             where = self.positive.nonzero()[0]
             self._cdf = self.w.cumsum()
@@ -175,5 +203,8 @@ class _LeafWeights:
             self._last = int(where[-1]) if where.size else -1
         if self._last < 0:
             return None
-        i = int(self._cdf.searchsorted(rng.random() * self._total, side="right"))
-        return min(i, self._last)
+        i = min(int(self._cdf.searchsorted(rng.random() * self._total, side="right")), self._last)
+        for key in reversed(self.keys):
+            if i >= self.start[key]:
+                return key, self.slots[key][i - self.start[key]]
+        raise AssertionError("unreachable: a drawn position lies in a segment")
