@@ -1,10 +1,10 @@
-"""Scaling with memory size: episodes/s per decade and peak memory, evaluation off (issue 6, part 2).
+"""Scaling with memory size: episodes/s per stretch of episodes and peak memory, evaluation off (issue 6, part 2).
 
     make bench-scaling         # = python benchmarks/scaling.py --algorithms sagg-riac,im-pb --max 1000000
     python benchmarks/scaling.py --algorithms sagg-riac --max 1000000
 
 Each algorithm runs in its own process (so peak RSS is its own) on
-arm-pen-joysticks with seed 0, timing every decade of episodes [10^k, 10^(k+1)).
+arm-pen-joysticks with seed 0, timing every stretch of episodes between 10, 20, 50, 100, 200, ...
 Targets: episodes/s at 10^6 within 2x of that at 10^4 (per-episode cost grows at
 most logarithmically with memory size); a 10^6-episode SAGG-RIAC run under 2 GB
 RSS.  Writes benchmarks/results/scaling.md with the machine, load and command.
@@ -29,11 +29,11 @@ def child(algo: str, maximum: int) -> None:
     from sgim import make_learner
 
     learner = make_learner(algo, "arm-pen-joysticks", seed=0)
-    rows, start, done = [], 0, 0
-    edge = 10
+    edges = [m * 10 ** k for k in range(1, 7) for m in (1, 2, 5)]
+    edges = [e for e in edges if e < maximum] + [maximum]
+    rows, done = [], 0
     t0 = time.perf_counter()
-    while done < maximum:
-        nxt = min(edge * 10, maximum) if done >= edge else edge
+    for nxt in edges:
         t, c = time.perf_counter(), time.process_time()
         learner.run(nxt - done)
         dt, dc = time.perf_counter() - t, time.process_time() - c
@@ -43,7 +43,6 @@ def child(algo: str, maximum: int) -> None:
                      "elapsed_s": time.perf_counter() - t0})
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
         done = nxt
-        edge = nxt
     commit = subprocess.run(["git", "-C", str(HERE), "rev-parse", "--short", "HEAD"],
                             capture_output=True, text=True).stdout.strip()
     print(json.dumps({"commit": commit, "load_end": os.getloadavg()[0], "rows": rows}))
@@ -81,9 +80,9 @@ def main() -> None:
              f"Command: `python benchmarks/scaling.py {' '.join(sys.argv[1:])}`", "",
              f"Machine: {os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}; "
              f"load average {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end.", "",
-             "arm-pen-joysticks, seed 0, evaluation off; episodes/s within each decade of episodes, by the wall "
+             "arm-pen-joysticks, seed 0, evaluation off; episodes/s within each stretch of episodes (10 to 20, 20 to 50, 50 to 100, ...), by the wall "
              "clock and by the process's own CPU time (the machine is shared: CPU time is the one compared), "
-             "peak RSS at the decade's end.",
+             "peak RSS at the stretch's end.",
              ""]
     for algo, rows in results.items():
         lines += [f"## {algo}", "", f"Code: commit {meta[algo]['commit']}; load average {meta[algo]['load_end']:.2f} "
@@ -95,7 +94,7 @@ def main() -> None:
         by_end = {r["to"]: r for r in rows}
         if 10_000 in by_end and a.max in by_end and a.max >= 100_000:
             ratio = by_end[10_000]["cpu_episodes_per_s"] / by_end[a.max]["cpu_episodes_per_s"]
-            lines += ["", f"Slowdown from the decade ending at 10^4 to the one ending at {a.max:,}: {ratio:.2f}x "
+            lines += ["", f"Slowdown from the stretch ending at 10^4 to the one ending at {a.max:,}: {ratio:.2f}x "
                       f"(target <= 2x at 10^6); peak RSS {rows[-1]['rss_mb']:,.0f} MB (target < 2,048 MB for "
                       "SAGG-RIAC at 10^6)."]
         lines.append("")
