@@ -98,8 +98,10 @@ def main() -> None:
                       f"(target <= 2x at 10^6); peak RSS {rows[-1]['rss_mb']:,.0f} MB (target < 2,048 MB for "
                       "SAGG-RIAC at 10^6)."]
         lines.append("")
-    out = HERE / "results" / "scaling.md"
-    out.write_text("\n".join(lines) + "\n")
+    sys.path.insert(0, str(HERE))
+    from report import write_results
+
+    out = write_results(HERE / "results" / "scaling.md", "\n".join(lines) + "\n")   # keeps a hand-written Findings
     print(out.read_text())
 
 
