@@ -204,6 +204,12 @@ def test_cli_run_writes_discovered_models_and_figures(tmp_path):
     assert events and {"episode", "inputs", "output", "context", "competence", "event"} <= set(events[0])
     assert any(e["output"] == "robot" and e["event"] == "discovered" for e in events)
     assert (out / "chime_hierarchy.png").stat().st_size > 0 and (out / "chime_timeline.png").stat().st_size > 0
+    # the trained learner's closed-loop plan for a robot goal, drawn from its checkpoint
+    png = tmp_path / "plan.png"
+    result = CliRunner().invoke(app, ["render", "--run", str(out), "--goal-space", "robot", "--goal", "100,300",
+                                      "--out", str(png)])
+    assert result.exit_code == 0, result.output
+    assert png.stat().st_size > 0
 
 
 @pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds"])

@@ -250,3 +250,4 @@ def test_every_parameter_has_a_rule():
     from sgim.envs.mobile_push import _RULES, MobilePush
 
     assert list(_RULES) == list(inspect.signature(MobilePush).parameters) == list(MobilePush().parameters())
+

@@ -233,10 +233,10 @@ def render(
 
     from .envs import UnknownNameError, make_env
 
-    title = ""
+    title, marked = "", None
     try:
         if run is not None:
-            e, a, title = _learner_means(run, goal_space, goal)
+            e, a, title, marked = _learner_means(run, goal_space, goal)
         else:
             if not env:
                 die("--env is needed (or --run)")
@@ -255,13 +255,13 @@ def render(
             die(f"environment {e.name!r} makes no sound: --wav needs one that does (arm-sounds)")
         except ValueError as err:
             die(str(err))
-    e.render(a, out, title=title)
+    e.render(a, out, title=title, goal=marked)
     typer.echo(f"wrote {out}" + (f" and {wav}" if wav is not None else ""))
 
 
 def _learner_means(run: Path, space: str, goal: str):
-    """(environment, compound action, title): the run's learner, restored from its last good checkpoint,
-    exploiting its best means for ``goal`` in ``space``."""
+    """(environment, compound action, title, (space, goal)): the run's learner, restored from its last good
+    checkpoint, exploiting its best means for ``goal`` in ``space``."""
     import numpy as np
 
     from .experiments.checkpoint import CheckpointError, Checkpoints
@@ -285,10 +285,17 @@ def _learner_means(run: Path, space: str, goal: str):
     means = learner.exploit_means(space, g[None])[0]
     if means is None:
         raise ValueError(f"the learner of {run} knows no means for {space!r} yet")
-    how = f"procedure ({means.procedure.label()})" if means.procedure is not None else "action"
+    actions = means.actions
+    if means.run is not None:                  # a closed-loop plan (CHIME): the actions it takes from the run's world
+        actions = learner.exploit(space, g[None])[0]
+        if actions is None:
+            raise ValueError(f"the learner of {run} plans nothing for {space!r} = {goal}")
+        how = "a closed-loop plan"
+    else:
+        how = f"a procedure ({means.procedure.label()})" if means.procedure is not None else "an action"
     title = (f"after {learner.memory.n} episodes, best means for {space} = ({', '.join(f'{v:.2f}' for v in g)}):\n"
-             f"{len(means.actions)} primitive(s) from a {how}")
-    return learner.env, means.actions, title
+             f"{len(actions)} primitive(s) from {how}")
+    return learner.env, actions, title, (space, g)
 
 
 def main() -> None:

@@ -44,6 +44,8 @@ from .strategies import Strategy
 class Learner:
     """Runs Alg. 1 on ``env`` with ``strategies`` over the task set ``tasks`` (default: every outcome space)."""
 
+    models = None   # CHIME's dynamic task set; the default also serves checkpoints written before it existed
+
     def __init__(self, env: Environment, strategies: list[Strategy], config: dict, seed: int,
                  tasks: list[str] | None = None, models=None) -> None:
         if not strategies:

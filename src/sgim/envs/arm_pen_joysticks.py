@@ -246,10 +246,10 @@ class ArmPenJoysticks(Environment):
         }
 
     # ---------------------------------------------------------------- rendering
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
         from ..report.draw import render_arm_episode
 
         self.reset()
         obs = self.execute(actions, record=True)
-        return render_arm_episode(self, obs, Path(path), title)
+        return render_arm_episode(self, obs, Path(path), title, goal)
 

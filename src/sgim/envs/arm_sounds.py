@@ -353,12 +353,12 @@ class ArmSounds(Environment):
         return Observation(outcomes, {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}, trace)
 
     # ---------------------------------------------------------------- rendering
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
         from ..report.draw import render_sounds_episode
 
         self.reset()
         obs = self.execute(actions, record=True)
-        return render_sounds_episode(self, obs, Path(path), title)
+        return render_sounds_episode(self, obs, Path(path), title, goal)
 
 
 def _object(obj: str) -> int:

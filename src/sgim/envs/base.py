@@ -19,7 +19,8 @@ and implements
   observe every outcome space.  Invalid actions raise ``ValueError`` before
   anything moves.
 * ``observe() -> Observation``: the outcomes of the current state without acting.
-* ``render(actions, path)``: reset, execute and draw the episode to a PNG;
+* ``render(actions, path, title, goal)``: reset, execute and draw the episode to a PNG (the
+  goal marked where the drawing can show it);
   ``render_sound(actions, path)`` likewise to a WAV, for an environment that
   makes sounds (the others raise ``NotImplementedError``).
 * ``get_state() / set_state(state)``: what a checkpoint needs to continue
@@ -109,8 +110,9 @@ class Environment(ABC):
         "demos": int, "cost": float}} (see :mod:`sgim.teachers`)."""
         return {}
 
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
-        """Reset, execute ``actions`` and draw the episode to the PNG ``path``."""
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
+        """Reset, execute ``actions`` and draw the episode to the PNG ``path``; ``goal`` = (space, raw goal),
+        when given, is marked where the drawing can show it."""
         raise NotImplementedError(f"{type(self).__name__} does not render")
 
     def render_sound(self, actions: np.ndarray, path: str | Path) -> Path:

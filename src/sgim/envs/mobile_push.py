@@ -278,12 +278,12 @@ class MobilePush(Environment):
         return PushSolver(self).demonstrate(space, rng)
 
     # ---------------------------------------------------------------- rendering
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
         from ..report.draw import render_push_episode
 
         self.reset()
         obs = self.execute(actions, record=True)
-        return render_push_episode(self, obs, Path(path), title)
+        return render_push_episode(self, obs, Path(path), title, goal)
 
 
 def _differs(value: np.ndarray, start: np.ndarray, tol: float) -> bool:

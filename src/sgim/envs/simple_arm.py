@@ -112,9 +112,9 @@ class SimpleArm(Environment):
             raise ValueError(f"unknown outcome space {space!r}; spaces: hand")
         return self.action_space.sample(rng, 1)
 
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "") -> Path:
+    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
         """Reset, execute and draw every posture of ``actions`` and the observed hand."""
-        from ..report.draw import _pyplot, save_figure
+        from ..report.draw import _pyplot, mark_goal, save_figure
 
         self.reset()
         obs = self.execute(actions, record=True)
@@ -125,6 +125,8 @@ class SimpleArm(Environment):
             pts = self.arm.points(q)
             ax.plot(pts[:, 0], pts[:, 1], "-o", color="#333333", lw=3, ms=3, alpha=0.35 + 0.65 * (i + 1) / len(postures))
         ax.plot(*obs.outcomes["hand"], "*", color="#ff7f00", ms=12, label="observed hand")
+        if goal is not None:
+            mark_goal(ax, [goal[1]])
         space = self.outcome_spaces["hand"]
         ax.set_xlim(space.low[0], space.high[0])
         ax.set_ylim(space.low[1], space.high[1])

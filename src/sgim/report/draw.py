@@ -18,8 +18,15 @@ def _pyplot():
     return plt
 
 
-def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
-    """Setup1: arm postures, hand path, objects, strokes and the character's screen."""
+def mark_goal(ax, points, label: str = "goal") -> None:
+    """A red cross at each (x, y) of ``points``: where the goal asks the hand, an object or a sound to be."""
+    for k, (x, y) in enumerate(points):
+        ax.plot(x, y, "X", color="#e31a1c", ms=12, mec="white", mew=0.8, zorder=20, label=label if k == 0 else None)
+
+
+def render_arm_episode(env, obs, path: Path, title: str = "", goal=None) -> Path:
+    """Setup1: arm postures, hand path, objects, strokes and the character's screen; ``goal`` = (space, raw
+    goal) is marked where it is a place (hand, pen, the drawing's two ends, the character)."""
     plt = _pyplot()
     from matplotlib.patches import Circle, Rectangle
 
@@ -41,8 +48,12 @@ def render_arm_episode(env, obs, path: Path, title: str = "") -> Path:
         ax.plot(strokes[-1][:, 0], strokes[-1][:, 1], "-", color="#08306b", lw=2.5, label="last stroke = drawing")
         d = obs.outcomes["drawing"]
         ax.plot([d[0], d[2]], [d[1], d[3]], "o", color="#08306b", ms=5)
+    if goal is not None and goal[0] in ("hand", "pen", "drawing"):
+        mark_goal(ax, np.reshape(goal[1], (-1, 2)))
     _table(ax, 1.0, title or f"{env.name}: {n} primitive(s)")
     c = obs.outcomes["character"]
+    if goal is not None and goal[0] == "character":
+        mark_goal(screen, [goal[1]])
     screen.set_facecolor("#10243e")
     screen.plot(*c, "*", color="#ffd92f", ms=18)
     screen.set_xlim(-1.1, 1.1)
@@ -82,9 +93,10 @@ def _table(ax, reach: float, title: str) -> None:
 _BLUE, _GREEN = "#1f5fbf", "#2ca02c"
 
 
-def render_sounds_episode(env, obs, path: Path, title: str = "") -> Path:
+def render_sounds_episode(env, obs, path: Path, title: str = "", goal=None) -> Path:
     """Setup2: the table (arm, hand paths, blue and green objects, the sounding board and the strikes) and
-    the sounds made (pitch against strike time, marker size by intensity; the tune when reached)."""
+    the sounds made (pitch against strike time, marker size by intensity; the tune when reached);
+    ``goal`` = (space, raw goal) is marked where it is a place (hand, an object, where a sound is struck)."""
     plt = _pyplot()
     from matplotlib.patches import Circle, Rectangle
 
@@ -116,6 +128,14 @@ def render_sounds_episode(env, obs, path: Path, title: str = "") -> Path:
         where = env.placement_of(("blue", "green")[j], [pitch, level])
         ax.plot(*where, "*", color="#d62728", ms=13, mec="white", mew=0.6, label="struck: sounds" if k == 0 else None)
         ax.annotate(f"\u266a{k + 1}", where + [0.03, -0.07], fontsize=9, color="#d62728")
+    if goal is not None:
+        space, g = goal
+        if space in ("hand", "blue", "green"):
+            mark_goal(ax, [g])
+        elif space in ("blue_sound", "green_sound"):
+            mark_goal(ax, [env.placement_of(space.split("_")[0], g)])
+        elif space == "tune":
+            mark_goal(ax, [env.placement_of(o, s) for o, s in zip(("blue", "green"), np.reshape(g, (2, 2)))])
     _table(ax, env.reach, title or f"{env.name}: {n} primitive(s), {len(sounds)} sound(s)")
 
     for j, name in enumerate(("blue", "green")):
@@ -150,8 +170,9 @@ def render_sounds_episode(env, obs, path: Path, title: str = "") -> Path:
     return save_figure(fig, path)
 
 
-def render_push_episode(env, obs, path: Path, title: str = "") -> Path:
-    """Setup3: walls, obstacles (red), cylinders (green, radius written), button, robot and object paths."""
+def render_push_episode(env, obs, path: Path, title: str = "", goal=None) -> Path:
+    """Setup3: walls, obstacles (red), cylinders (green, radius written), button, robot and object paths;
+    ``goal`` = (space, raw goal) is marked where it is a place (cylinder<i>_rel: from the robot's end)."""
     plt = _pyplot()
     from matplotlib.colors import to_rgb
     from matplotlib.patches import Circle, Rectangle
@@ -196,8 +217,13 @@ def render_push_episode(env, obs, path: Path, title: str = "") -> Path:
         ax.plot(*p[-1], "o", color="#2166ac", ms=3, zorder=6)
         ax.annotate(str(k + 1), p[-1] + [4, 4], fontsize=8, color="#053061", zorder=7)
     ax.add_patch(Circle(end.robot, R, color="#4393c3", alpha=0.6, zorder=5, label="robot at end"))
-    ax.set_xlim(-m, W + m)
-    ax.set_ylim(-m, H + m)
+    lo, hi = np.array([-m, -m]), np.array([W + m, H + m])
+    if goal is not None and goal[0] != "button":
+        where = np.asarray(goal[1], dtype=float) + (end.robot if goal[0].endswith("_rel") else 0.0)
+        mark_goal(ax, [where], "goal" + (" (relative to the robot at end)" if goal[0].endswith("_rel") else ""))
+        lo, hi = np.minimum(lo, where - m), np.maximum(hi, where + m)     # a relative goal may lie outside
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x (u)")
     ax.set_ylabel("y (u)")

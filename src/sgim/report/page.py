@@ -157,6 +157,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
             continue
         learner = found[0]["learner"]
         env = learner.env
+        state = env.get_state()      # every shot starts from the learner's world (it persists in mobile-push)
         goals = load(run.env)
         for space, g in goals.items():
             picks = np.unique(np.linspace(0, len(g) - 1, per_space).round().astype(int))
@@ -165,14 +166,16 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
                 if goal is None:
                     shots.append((label, run.seed, space, None, f"{space}: no known means for test goal {j}"))
                     continue
+                env.set_state(state)
                 env.reset()
                 reached = env.execute(goal).outcomes[space]
+                env.set_state(state)     # render resets and executes the same episode again
                 d = float(normalised_distance(env.outcome_spaces[space], g[j], reached))
                 caption = (f"{space}, test goal {j} = ({', '.join(f'{v:.2f}' for v in g[j])}): "
                            f"{len(goal)} primitive(s), error {d:.3f}")
                 title = (f"{label}, seed {run.seed}, after {learner.episode} episodes\n"
                          f"test goal {j} of {space}: error {d:.3f} with {len(goal)} primitive(s)")
-                env.render(goal, out / name, title=title)
+                env.render(goal, out / name, title=title, goal=(space, g[j]))
                 shots.append((label, run.seed, space, out / name, caption))
     return shots
 
