@@ -210,6 +210,11 @@ def test_cli_run_writes_discovered_models_and_figures(tmp_path):
                                       "--out", str(png)])
     assert result.exit_code == 0, result.output
     assert png.stat().st_size > 0
+    # the report shows the discovered models
+    result = CliRunner().invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    page = (tmp_path / "report" / "index.html").read_text()
+    assert "Discovered models (CHIME)" in page and 'id="fig-chime-hierarchy-mobile-push-chime"' in page
 
 
 @pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds"])

@@ -8,6 +8,7 @@ saved beside it as a PNG.  Per environment:
 * teacher choice per task over time (skipped when no episode asked a teacher);
 * test sequence length per task (summary.json ``test_sequence_length``, skipped when absent);
 * the learned hierarchy (summary.json ``hierarchy`` = {task: {"spaceA,spaceB": share}}, skipped when absent);
+* CHIME's discovered models and their timeline (the first seed's figures, when a run has them);
 * the learner's test solutions: for a few test goals per space, the learner
   restored from its final checkpoint gives its compound action
   (``learner.exploit``) and the environment renders it (``env.render``).
@@ -28,7 +29,7 @@ from typing import Callable
 import numpy as np
 import pyarrow.parquet as pq
 
-from ..experiments.files import write_text
+from ..experiments.files import atomic_path, write_text
 from ..experiments.results import RunInfo, aggregate, find_runs, format_table
 from . import figures
 
@@ -269,6 +270,20 @@ def build_report(root: str | Path, out: str | Path | None = None, goals_per_spac
             add(f"fig-hierarchy-{e}", p, "The hierarchy learned: which spaces each task's procedures use.")
         else:
             skip(f"fig-hierarchy-{e}", "No run records a hierarchy in summary.json (no procedures in these algorithms).")
+
+        discovered = {}
+        for run in sorted(mine, key=lambda r: r.seed):
+            if (run.path / "chime_hierarchy.png").exists():
+                discovered.setdefault(run.label, run)
+        if discovered:
+            parts.append("<h3>Discovered models (CHIME)</h3>")
+            for label, run in discovered.items():
+                for fig, what in (("hierarchy", "the models it discovered (output <- input | context)"),
+                                  ("timeline", "when each model was discovered, refined, became controllable or was dropped")):
+                    target = out / f"chime-{fig}-{e}-{_slug(label)}.png"
+                    with atomic_path(target) as tmp:
+                        Path(tmp).write_bytes((run.path / f"chime_{fig}.png").read_bytes())
+                    add(f"fig-chime-{fig}-{e}-{_slug(label)}", target, f"{label}, seed {run.seed}: {what}.")
 
         parts.append("<h3>The learner's test solutions</h3>")
         shots = _snapshots(mine, out, goals_per_space, notify)
