@@ -17,8 +17,8 @@ episode (CHIME's emerging tasks).
 Per episode the map keeps its selection cheap: the mode is drawn from a
 precomputed cumulative distribution (the draw of ``rng.choice(3, p=p)``,
 without its checks), and the weights ``interest / cost`` of every leaf live in
-one array, rewritten one entry per update and rebuilt only when the leaves
-change (a split, a new task).
+one array, rewritten one entry per update; a split zeroes the parent's entry
+and inserts its children's, and only a new task rebuilds the array.
 """
 
 from __future__ import annotations
