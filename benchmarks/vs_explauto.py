@@ -15,7 +15,9 @@
    as a text file): goal babbling with a 1-nearest-neighbour inverse model
    and Gaussian exploration noise of std 0.1 of each joint's range, with
    explauto's ``tree`` vs sgim's ``sagg-riac`` interest, and random goals in
-   both; ``--seeds`` seeds, tested at ``--checkpoints`` iterations.
+   both; ``--seeds`` seeds, tested at ``--checkpoints`` iterations.  sgim runs twice: as Alg. 1
+   (one episode at a time, like explauto) and with ``learner.batch = --batch`` (B goals chosen
+   from the interest map as it stands, then run and learned from: ``sgim.batch``).
    Errors are Euclidean distances in the hand's own units (sgim's
    ``error_raw``); iterations per second exclude the evaluations.
 3. Writes the raw results (``--json``) and the report (``--report``).
@@ -36,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from checkpoints import timed_checkpoints  # beside this file
+from report import write_results
 
 HERE = Path(__file__).resolve().parent
 EXPLAUTO = "explauto==1.4.0"
@@ -72,7 +75,7 @@ def explauto_python(cache: Path) -> Path:
 
 
 # ---------------------------------------------------------------------- sgim worker
-def sgim_worker(interest: str, seed: int, goals_file: Path, checkpoints: list[int]) -> dict:
+def sgim_worker(interest: str, seed: int, goals_file: Path, checkpoints: list[int], batch: int = 1) -> dict:
     """One sgim run (in its own process): errors and cumulative training time at each checkpoint."""
     import scipy
 
@@ -82,10 +85,10 @@ def sgim_worker(interest: str, seed: int, goals_file: Path, checkpoints: list[in
     from sgim.evaluation import evaluate
 
     goals = {"hand": np.loadtxt(goals_file, ndmin=2)}
-    learner = make_learner("sagg-riac", "simple-arm", seed=seed, overrides={**SGIM_COMMON, **SGIM_INTEREST[interest]})
+    learner = make_learner("sagg-riac", "simple-arm", seed=seed, overrides={**SGIM_COMMON, **SGIM_INTEREST[interest], "learner.batch": batch})
     eval_env = make_env("simple-arm")
     out = timed_checkpoints(learner.run, lambda: evaluate(learner, goals, eval_env)["hand"].error_raw, checkpoints)
-    return {"library": "sgim", "version": sgim.__version__, "interest": interest, "seed": seed,
+    return {"library": label(batch), "version": sgim.__version__, "interest": interest, "seed": seed, "batch": batch,
             "checkpoints": out, "python": platform.python_version(), "numpy": np.__version__,
             "scipy": scipy.__version__}
 
@@ -120,11 +123,22 @@ def sem(values: list[float]) -> float:
     return statistics.stdev(values) / len(values) ** 0.5 if len(values) > 1 else float("nan")
 
 
+def label(batch: int) -> str:
+    """The library name of an sgim run: ``sgim`` (Alg. 1, one episode at a time) or ``sgim batch B``."""
+    return "sgim" if batch == 1 else f"sgim batch {batch}"
+
+
+def libraries(runs: list[dict]) -> list[str]:
+    """explauto first, then sgim by batch size."""
+    return list(dict.fromkeys(r["library"] for r in sorted(runs, key=lambda r: (r["library"] != "explauto",
+                                                                                 r.get("batch", 0)))))
+
+
 def summarise(runs: list[dict], checkpoints: list[int]) -> dict:
-    """{interest: {library: {checkpoint: {it_s_median, error_mean, error_sem}}}}."""
+    """{interest: {library: {checkpoint: {it_s_median, cpu_it_s_median, error_mean, error_sem}}}}."""
     out: dict = {}
     for interest in INTEREST:
-        for lib in ("sgim", "explauto"):
+        for lib in libraries(runs):
             rows = [r for r in runs if r["interest"] == interest and r["library"] == lib]
             if not rows:
                 continue
@@ -144,16 +158,17 @@ def report(info: dict, summary: dict, checkpoints: list[int]) -> str:
     seeds = info["seeds"]
     lib = {r["library"]: r for r in info["runs"]}
     loads = [r["load_1min_at_start"] for r in info["runs"]]
+    batch = max(r.get("batch", 1) for r in info["runs"])
     lines = [
         "# sgim vs explauto 1.4.0 on explauto's simple arm",
         "",
-        "Made by `benchmarks/vs_explauto.py` (do not edit by hand: rerun it).",
+        "Made by `benchmarks/vs_explauto.py` (do not edit the tables by hand: rerun it; a rerun keeps the Findings).",
         "",
         "## Machine and command",
         "",
         f"- {info['machine']['cores']} cores, {info['machine']['cpu']}, {info['machine']['platform']}; "
-        "shared with other developers' jobs, so timings are noisy: the two libraries were run alternately "
-        "(one fresh process per run, the order swapped from one pair to the next) so that load weighs on both alike.",
+        "shared with other developers' jobs, so timings are noisy: the libraries were run alternately "
+        "(one fresh process per run, the order rotated from one seed to the next) so that load weighs on all alike.",
         f"- load (1-minute average): {info['uptime_before']} before, {info['uptime_after']} after; at the start of "
         f"the runs min {min(loads):.2f}, median {statistics.median(loads):.2f}, max {max(loads):.2f}.",
         f"- sgim {lib['sgim']['version']}: Python {lib['sgim']['python']}, numpy {lib['sgim']['numpy']}, "
@@ -162,7 +177,7 @@ def report(info: dict, summary: dict, checkpoints: list[int]) -> str:
         f"numpy {lib['explauto']['numpy']}.",
         f"- command: `{info['command']}` ({info['wall_s']:.0f} s in all, {len(seeds)} seeds: {seeds}).",
         "",
-        "## Configuration (what makes the two runs the same experiment)",
+        "## Configuration (what makes the runs the same experiment)",
         "",
         "| | explauto | sgim |",
         "|---|---|---|",
@@ -174,59 +189,81 @@ def report(info: dict, summary: dict, checkpoints: list[int]) -> str:
         "| exploration | NN's posture + N(0, (0.1 range)^2), clipped (`sigma_explo_ratio=0.1`) | "
         "`explore.noise=0.1` (std as a fraction of the range), clipped; `explore.random_rate=0` |",
         "| first iterations | random postures for the first 2 (until two different hands are known) | a random "
-        "posture for the first (until one hand is known) |",
+        "posture for the first (until one hand is known); with batches, for the whole first batch |",
         "| interest 'tree' | `tree` 'default': SAGG-RIAC tree, 100 points per region, progress window 50, "
         "softmax over leaves (progress x volume, temperature 0.2), competence exp(-d) | `sagg-riac` defaults: "
         "split above 50 goals, window 20, 70 % interest-proportional / 20 % random / 10 % near poor goals, "
         "competence exp(-d_normalised / 0.25) |",
         "| interest 'random' | `random`: goals uniform in the hand bounds | `interest.p_interest=0, "
         "interest.p_random=1, interest.p_poor=0`: goals uniform in the hand bounds |",
+        "| episodes | one at a time | `sgim`: one at a time (Alg. 1, `learner.batch=1`); "
+        f"`sgim batch {batch}`: `learner.batch={batch}`, {batch} goals chosen from the interest map as it stands, "
+        "their means from the memory as it stands, then run and learned from in order (`sgim.batch`) |",
         "| percept | clipped to the hand bounds by the agent | clipped to the hand bounds by the env |",
         "| test | explauto `Evaluation` 'inverse': 1-NN without noise, hand observed with noise | "
         "`evaluate`: 1-NN without noise, hand observed with noise, `error_raw` |",
         "| timing | `Experiment.run` (its logging included) between checkpoints | `Learner.run` between checkpoints |",
         "",
-        "Both are tested on the same 100 goals (`src/sgim/data/test_goals/simple-arm.npz`), at "
+        "All are tested on the same 100 goals (`src/sgim/data/test_goals/simple-arm.npz`), at "
         f"{', '.join(f'{c:,}' for c in checkpoints)} iterations; the noise of the test executions alone "
-        "puts a floor of about 0.025 (the mean norm of a 2-D N(0, 0.02^2)) under both errors.",
+        "puts a floor of about 0.025 (the mean norm of a 2-D N(0, 0.02^2)) under every error.",
         "",
     ]
     for interest in INTEREST:
-        if interest not in summary or len(summary[interest]) < 2:
+        if interest not in summary or "explauto" not in summary[interest] or len(summary[interest]) < 2:
             continue
-        s, e = summary[interest]["sgim"], summary[interest]["explauto"]
+        e = summary[interest]["explauto"]
+        ours = [k for k in summary[interest] if k != "explauto"]
         title = "explauto `tree` vs sgim `sagg-riac`" if interest == "tree" else "random goals in both"
         lines += [
             f"## {title}",
             "",
-            "Iterations per second up to each checkpoint, training only (median over seeds), by the wall clock "
-            "and by the process's own CPU time (less sensitive to the other jobs on the machine), and mean test "
-            "error (mean +- sem over seeds, hand units).",
+            "Iterations per second up to each checkpoint, training only (median over seeds), by the process's own "
+            "CPU time (less sensitive to the other jobs on the machine) and by the wall clock, with each sgim "
+            "variant's ratio to explauto.",
             "",
-            "| iterations | sgim it/s | explauto it/s | sgim / explauto | sgim it/s (CPU) | explauto it/s (CPU) "
-            "| sgim / explauto (CPU) | sgim error | explauto error |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "| iterations | explauto it/s (CPU) | " + " | ".join(f"{k} it/s (CPU) | x" for k in ours)
+            + " | explauto it/s (wall) | " + " | ".join(f"{k} it/s (wall) | x" for k in ours) + " |",
+            "|---:" * (2 + 4 * len(ours) + 1) + "|",
         ]
         for c in checkpoints:
-            a, b = s[c], e[c]
-            lines.append(f"| {c:,} | {a['it_s_median']:,.0f} | {b['it_s_median']:,.0f} | "
-                         f"{a['it_s_median'] / b['it_s_median']:.2f} | {a['cpu_it_s_median']:,.0f} | "
-                         f"{b['cpu_it_s_median']:,.0f} | {a['cpu_it_s_median'] / b['cpu_it_s_median']:.2f} | "
-                         f"{a['error_mean']:.4f} +- {a['error_sem']:.4f} | {b['error_mean']:.4f} +- {b['error_sem']:.4f} |")
+            cpu = [f"{summary[interest][k][c]['cpu_it_s_median']:,.0f} | "
+                   f"{summary[interest][k][c]['cpu_it_s_median'] / e[c]['cpu_it_s_median']:.2f}" for k in ours]
+            wall = [f"{summary[interest][k][c]['it_s_median']:,.0f} | "
+                    f"{summary[interest][k][c]['it_s_median'] / e[c]['it_s_median']:.2f}" for k in ours]
+            lines.append(f"| {c:,} | {e[c]['cpu_it_s_median']:,.0f} | " + " | ".join(cpu)
+                         + f" | {e[c]['it_s_median']:,.0f} | " + " | ".join(wall) + " |")
+        lines += [
+            "",
+            "Mean test error (mean +- sem over seeds, hand units):",
+            "",
+            "| iterations | explauto | " + " | ".join(ours) + " |",
+            "|---:" * (2 + len(ours)) + "|",
+        ]
+        for c in checkpoints:
+            lines.append(f"| {c:,} | " + " | ".join(f"{summary[interest][k][c]['error_mean']:.4f} +- "
+                                                     f"{summary[interest][k][c]['error_sem']:.4f}"
+                                                     for k in ["explauto", *ours]) + " |")
         lines.append("")
-    lines += ["## Against the target", ""]
+    lines += ["## Against the target", "",
+              "Target: sgim at >= 10x explauto's iterations per second (by CPU time and by the wall clock) at equal "
+              "or lower mean error.", ""]
     for interest in INTEREST:
-        if interest in summary and len(summary[interest]) == 2:
+        if interest not in summary or "explauto" not in summary[interest]:
+            continue
+        for k in summary[interest]:
+            if k == "explauto":
+                continue
             for c in (2000, 10000):
-                if c in summary[interest]["sgim"]:
-                    a, b = summary[interest]["sgim"][c], summary[interest]["explauto"][c]
+                if c in summary[interest][k]:
+                    a, b = summary[interest][k][c], summary[interest]["explauto"][c]
                     ratio = a["it_s_median"] / b["it_s_median"]
                     cpu_ratio = a["cpu_it_s_median"] / b["cpu_it_s_median"]
                     verdict = "met" if min(ratio, cpu_ratio) >= 10 and a["error_mean"] <= b["error_mean"] else "NOT met"
-                    lines.append(f"- {interest}, {c:,} iterations: sgim runs at {ratio:.2f}x explauto's speed "
-                                 f"({cpu_ratio:.2f}x by CPU time), "
-                                 f"error {a['error_mean']:.4f} vs {b['error_mean']:.4f}: the target "
-                                 f"(>= 10x at equal or lower error) is {verdict}.")
+                    lines.append(f"- {interest}, {k}, {c:,} iterations: {cpu_ratio:.2f}x explauto's speed by CPU "
+                                 f"time ({ratio:.2f}x by the wall clock), error {a['error_mean']:.4f} +- "
+                                 f"{a['error_sem']:.4f} vs {b['error_mean']:.4f} +- {b['error_sem']:.4f}: the target "
+                                 f"is {verdict}.")
     lines += ["", "## Notes", ""]
     if "tree" in summary and "explauto" in summary["tree"]:
         e = summary["tree"]["explauto"]
@@ -234,7 +271,9 @@ def report(info: dict, summary: dict, checkpoints: list[int]) -> str:
         lines.append(f"- explauto's `tree` slows down as it learns ({e[first]['cpu_it_s_median']:,.0f} it/s of CPU over "
                      f"the first {first:,} iterations, {e[last]['cpu_it_s_median']:,.0f} over {last:,}): every iteration "
                      "appends to its whole data array (`np.append`) and recomputes the progress of the nodes on its path.")
-    lines.append("- Where sgim's time goes per episode, and what would make it >= 10x explauto: "
+    lines.append(f"- With batches, the first {batch} episodes are random postures (nothing is known when the first "
+                 "batch is planned), and each batch's goals and means ignore the batch's own episodes.")
+    lines.append("- Where sgim's time goes per episode, one at a time and in batches: "
                  "`benchmarks/results/profile_simple_arm.md`.")
     lines.append("")
     return "\n".join(lines)
@@ -247,6 +286,7 @@ def main() -> None:
     p.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "sgim-bench")
     p.add_argument("--json", type=Path, default=HERE / "results" / "vs_explauto.json")
     p.add_argument("--report", type=Path, default=HERE / "results" / "vs_explauto.md")
+    p.add_argument("--batch", type=int, default=64, help="learner.batch of the batched sgim runs (1: none)")
     p.add_argument("--worker", choices=INTEREST, help=argparse.SUPPRESS)
     p.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--goals", type=Path, help=argparse.SUPPRESS)
@@ -256,8 +296,10 @@ def main() -> None:
         p.error(f"--checkpoints must be increasing positive integers, got {args.checkpoints}")
     if args.seeds < 1:
         p.error(f"--seeds must be >= 1, got {args.seeds}")
+    if args.batch < 1:
+        p.error(f"--batch must be >= 1, got {args.batch}")
     if args.worker:
-        json.dump(sgim_worker(args.worker, args.seed, args.goals, checkpoints), sys.stdout)
+        json.dump(sgim_worker(args.worker, args.seed, args.goals, checkpoints, args.batch), sys.stdout)
         print()
         return
 
@@ -270,21 +312,21 @@ def main() -> None:
     np.savetxt(goals_file, load("simple-arm")["hand"], fmt="%.17g")
     cp = ",".join(map(str, checkpoints))
     uptime_before = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    runs, pair = [], 0
+    runs, turn = [], 0
+    batches = sorted({1, args.batch})
     for seed in range(args.seeds):
         for interest in INTEREST:
-            cmds = {
-                "sgim": [sys.executable, str(Path(__file__).resolve()), "--worker", interest, "--seed", str(seed),
-                         "--goals", str(goals_file), "--checkpoints", cp],
-                "explauto": [str(python), str(HERE / "explauto_runner.py"), "--interest", interest, "--seed", str(seed),
-                             "--goals", str(goals_file), "--checkpoints", cp],
-            }
-            order = ("sgim", "explauto") if pair % 2 == 0 else ("explauto", "sgim")
-            pair += 1
+            cmds = {label(b): [sys.executable, str(Path(__file__).resolve()), "--worker", interest, "--seed", str(seed),
+                               "--goals", str(goals_file), "--checkpoints", cp, "--batch", str(b)] for b in batches}
+            cmds["explauto"] = [str(python), str(HERE / "explauto_runner.py"), "--interest", interest, "--seed",
+                                str(seed), "--goals", str(goals_file), "--checkpoints", cp]
+            order = list(cmds)
+            order = order[turn % len(order):] + order[: turn % len(order)]   # rotated: load weighs on all alike
+            turn += 1
             for lib in order:
                 r = run_one(cmds[lib])
                 last = r["checkpoints"][-1]
-                print(f"{lib:8s} {interest:6s} seed {seed}: {last['iterations'] / last['train_time_s']:8.0f} it/s, "
+                print(f"{lib:14s} {interest:6s} seed {seed}: {last['iterations'] / last['train_cpu_s']:8.0f} it/s (CPU), "
                       f"error {last['error']:.4f}  (load {r['load_1min_at_start']:.2f})", flush=True)
                 runs.append(r)
     info = {
@@ -298,7 +340,7 @@ def main() -> None:
     args.json.write_text(json.dumps({**info, "summary": {k: {lib: {str(c): v for c, v in cells.items()}
                                                                  for lib, cells in d.items()}
                                                              for k, d in summary.items()}}, indent=1))
-    args.report.write_text(report(info, summary, checkpoints))
+    write_results(args.report, report(info, summary, checkpoints))
     print(f"wrote {args.report} and {args.json}")
 
 

@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 
+from . import batch
 from .competence import goal_competence
 from .envs.base import Environment
 from .interest import InterestMap
@@ -45,6 +46,8 @@ class Learner:
     """Runs Alg. 1 on ``env`` with ``strategies`` over the task set ``tasks`` (default: every outcome space)."""
 
     models = None   # CHIME's dynamic task set; the default also serves checkpoints written before it existed
+    batch = 1       # learner.batch; the defaults also serve checkpoints written before it existed
+    _planned = None
 
     def __init__(self, env: Environment, strategies: list[Strategy], config: dict, seed: int,
                  tasks: list[str] | None = None, models=None) -> None:
@@ -90,13 +93,18 @@ class Learner:
         self.scale = float(config["competence.scale"])
         self.resolver = Resolver(self.memory, self.k, self.gamma)
         self.episode = 0
+        self.batch = int(config.get("learner.batch", 1))
+        self._planned: batch.PlannedEpisodes | None = None
         self.models = models
         if models is not None:
             models.start(self)
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:
-        """One episode of Alg. 1."""
+        """One episode of Alg. 1 (with ``learner.batch`` > 1: the next episode of the batch, see :mod:`sgim.batch`)."""
+        if self.batch > 1:
+            self._advance(1)
+            return
         strategy, task, goal = self._select()                                    # line 1
         own = not strategy.needs_goal                                            # own interest: task = strategy
         attempt = strategy.attempt(self, None if own else task, None if own else goal, self.rng_explore)  # line 2
@@ -105,6 +113,11 @@ class Learner:
             obs = self.env.execute(attempt.actions)                              # line 3
         else:
             attempt.actions, obs = attempt.run(self.env, context)               # line 3, closed loop
+        self._learn(strategy, task, goal, attempt, obs)
+
+    def _learn(self, strategy: Strategy, task: str | None, goal: np.ndarray | None, attempt, obs) -> None:
+        """Alg. 1 lines 4 to 6 for one executed episode."""
+        own = not strategy.needs_goal
         comp, raw_goal = np.nan, None
         if own and task is not None:
             comp = float(strategy.interest_measure(self))
@@ -124,11 +137,23 @@ class Learner:
 
     def run(self, episodes: int, callback: Callable[["Learner"], None] | None = None) -> "Learner":
         """Run ``episodes`` episodes; ``callback(self)`` after each one."""
+        if self.batch > 1 and callback is None:
+            self._advance(int(episodes))
+            return self
         for _ in range(int(episodes)):
             self.step()
             if callback is not None:
                 callback(self)
         return self
+
+    def _advance(self, n: int) -> None:
+        """Learn from the next ``n`` episodes of the batches (``learner.batch``), planning each batch when it starts."""
+        while n > 0:
+            if self._planned is None or self._planned.left == 0:
+                self._planned = batch.plan(self, self.batch)
+            m = min(n, self._planned.left)
+            batch.learn(self, self._planned, m)
+            n -= m
 
     def add_task(self, task: str) -> None:
         """Add the outcome space ``task`` to the task set and the interest map (a dynamic task set, CHIME)."""
@@ -136,6 +161,12 @@ class Learner:
             self.tasks.append(task)
             self.interest.add_task(task, self.env.outcome_spaces[task].dim,
                                    [s.name for s in self._goal_strategies if s.applies_to(task)])
+
+    def _select_many(self, n: int) -> list[tuple[Strategy, str | None, np.ndarray | None]]:
+        """``n`` (strategy, task, goal) from the interest map as it stands (a batch)."""
+        if self.interest is None:
+            return [(self._goalless[i], None, None) for i in self.rng_select.integers(len(self._goalless), size=n).tolist()]
+        return [(self.strategies[c.strategy], c.task, c.goal) for c in self.interest.select_many(n)]
 
     def _select(self):
         if self.interest is None:

@@ -19,6 +19,8 @@ and implements
   observe every outcome space.  Invalid actions raise ``ValueError`` before
   anything moves.
 * ``observe() -> Observation``: the outcomes of the current state without acting.
+* ``execute_many(actions) -> (outcomes, changed)``: ``reset`` and ``execute`` each of a list of
+  compound actions, as columns (a batch, ``learner.batch``); the default loops.
 * ``render(actions, path, title, goal)``: reset, execute and draw the episode to a PNG (the
   goal marked where the drawing can show it);
   ``render_sound(actions, path)`` likewise to a WAV, for an environment that
@@ -70,6 +72,14 @@ def outcome_changed(value: np.ndarray, rest: np.ndarray) -> bool:
     return changed
 
 
+def stack_observations(observations: list[Observation], spaces) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The outcomes and changes of several episodes as columns: ({space: (m, dim)}, {space: (m,) bool})."""
+    outcomes = {k: np.array([o.outcomes[k] for o in observations], dtype=float).reshape(len(observations), s.dim)
+                for k, s in spaces.items()}
+    changed = {k: np.array([o.changed[k] for o in observations], dtype=bool) for k in spaces}
+    return outcomes, changed
+
+
 class Environment(ABC):
     """Base class of every sgim environment (see the module docstring for the contract)."""
 
@@ -93,6 +103,16 @@ class Environment(ABC):
     @abstractmethod
     def observe(self) -> Observation:
         """The outcomes of the current state, as an empty compound action would leave them."""
+
+    def execute_many(self, actions: list[np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """``reset()`` then ``execute(a)`` for each compound action in turn (a batch of episodes,
+        ``learner.batch``), as columns: ({space: (m, dim)}, {space: (m,) bool}).  An environment may do it
+        in one vectorised pass with the same outcome distribution."""
+        observations = []
+        for a in actions:
+            self.reset()
+            observations.append(self.execute(a))
+        return stack_observations(observations, self.outcome_spaces)
 
     def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
         """A scripted compound action reaching a random reachable point of ``space`` (the

@@ -100,6 +100,22 @@ class SimpleArm(Environment):
         trace = {"postures": actions.copy()} if record else {}
         return Observation({"hand": self._hand.copy()}, {"hand": self._changed()}, trace)
 
+    def execute_many(self, actions: list[np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """:meth:`execute` of each compound action from the reset posture, in one vectorised pass: the last
+        postures' forward kinematics and one (m, 2) noise draw (the same distribution as m calls)."""
+        lengths = [len(a) if np.ndim(a) == 2 else 1 for a in actions]
+        try:
+            rows = self.action_space.check_compound(np.concatenate([np.reshape(a, (n, -1)) for a, n in zip(actions, lengths)]))
+        except ValueError:   # one of them is wrong: check each, for the message that names the problem
+            for a in actions:
+                self.action_space.check_compound(a)
+            raise
+        last = rows[np.cumsum(lengths) - 1]
+        hand = self.forward(last) + self.noise * self.np_random.standard_normal((len(actions), 2))
+        hand = np.clip(hand, HAND_LOW, HAND_HIGH)
+        self.q, self._hand = last[-1].copy(), hand[-1].copy()
+        return {"hand": hand}, {"hand": np.abs(hand - self._rest).max(axis=1) > 1e-9}
+
     def observe(self) -> Observation:
         return Observation({"hand": self._hand.copy()}, {"hand": self._changed()})
 

@@ -40,7 +40,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
-from ..config import ConfigError, to_toml
+from ..config import PARAMETERS, ConfigError, to_toml
 from ..envs import env_class
 from ..evaluation import evaluate, load
 from ..statistics import strategy_share, teacher_share
@@ -120,8 +120,9 @@ def check_same_run(out: Path, run_table: dict, config: dict) -> None:
             raise RunFolderError(f"run folder {out} was made with {key} = {old_run.get(key)!r}, not {value!r}; "
                                  "give the same options to resume it (nothing was changed)")
     for key in dict.fromkeys([*old_params, *config]):
-        if old_params.get(key) != config.get(key):
-            raise RunFolderError(f"run folder {out} was made with {key} = {old_params.get(key)!r}, not "
+        was = old_params.get(key, PARAMETERS[key].default if key in PARAMETERS else None)   # a key added since: its default
+        if was != config.get(key):
+            raise RunFolderError(f"run folder {out} was made with {key} = {was!r}, not "
                                  f"{config.get(key)!r}; give the same options to resume it (nothing was changed)")
 
 
@@ -207,7 +208,9 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
             timings["checkpoint"] += time.perf_counter() - tc
         if done:
             break
-        learner.step()
+        stop = min(episodes, (learner.episode // checkpoint_every + 1) * checkpoint_every,
+                   points[state["next_eval"]] if state["next_eval"] < len(points) else episodes)
+        learner.run(min(stop - learner.episode, learner.batch))   # one episode, or up to a batch (learner.batch)
         if progress is not None:
             progress(learner.episode, episodes)
     timings["wall"] = wall0 + (time.perf_counter() - t0)

@@ -99,20 +99,52 @@ class InterestMap:
                 if mode == "interest" or not leaf.goals:
                     goal = leaf.lo + self.rng.random(leaf.lo.size) * (leaf.hi - leaf.lo)
                 else:
-                    recent = slice(-self.window, None)
-                    worst = leaf.goals[recent][int(np.argmin(leaf.competences[recent]))]
-                    goal = np.clip(worst + self.rng.normal(0.0, self.poor_noise, worst.size), leaf.lo, leaf.hi)
+                    goal = self._near_worst(leaf)
                 return Choice(strategy, task, goal, mode)
             mode = "random"
         task, strategy = self.pairs[int(self.rng.integers(len(self.trees)))]
         return Choice(strategy, task, self.rng.random(self.dims[task]), mode)
 
+    def select_many(self, n: int) -> list[Choice]:
+        """``n`` choices from the map as it stands (a batch, ``learner.batch``): each mode, leaf and goal drawn
+        as :meth:`select` draws them with no update in between, the draws vectorised (another stream of
+        the generator than ``n`` calls of :meth:`select`)."""
+        rng = self.rng
+        modes = self._mode_cdf.searchsorted(rng.random(n), side="right").tolist()
+        u = rng.random((n, max(self.dims.values())))
+        by_interest = [i for i, m in enumerate(modes) if m != 1]
+        picks = self._weights_().draw_many(rng, len(by_interest)) if by_interest else []
+        if not picks:
+            modes = [1] * n
+        out: list[Choice | None] = [None] * n
+        for i, ((task, strategy), leaf) in zip(by_interest, picks):
+            if modes[i] == 0 or not leaf.goals:
+                goal = leaf.lo + u[i, : leaf.lo.size] * (leaf.hi - leaf.lo)
+            else:
+                goal = self._near_worst(leaf)
+            out[i] = Choice(strategy, task, goal, self.MODES[modes[i]])
+        at_random = [i for i, m in enumerate(modes) if m == 1]
+        pairs = self.pairs
+        for i, p in zip(at_random, rng.integers(len(pairs), size=len(at_random)).tolist()):
+            task, strategy = pairs[p]
+            out[i] = Choice(strategy, task, u[i, : self.dims[task]].copy(), "random")
+        return out
+
+    def _near_worst(self, leaf: Region) -> np.ndarray:
+        """A goal near the worst-reached of the leaf's recent goals (the "poor" mode)."""
+        recent = slice(-self.window, None)
+        worst = leaf.goals[recent][int(np.argmin(leaf.competences[recent]))]
+        return np.clip(worst + self.rng.normal(0.0, self.poor_noise, worst.size), leaf.lo, leaf.hi)
+
     def _leaf_by_interest(self):
         """A ((task, strategy), leaf) drawn in proportion to interest / cost among the leaves of positive
         interest, or None when there is none."""
+        return self._weights_().draw(self.rng)
+
+    def _weights_(self) -> "_LeafWeights":
         if self._weights is None:
             self._weights = _LeafWeights(self.leaves, self.costs)
-        return self._weights.draw(self.rng)
+        return self._weights
 
     # ------------------------------------------------------------------ update
     def update(self, strategy: str, task: str, goal: np.ndarray, competence: float) -> None:
@@ -193,18 +225,32 @@ class _LeafWeights:
             self._write(end + j, child.interest, cost)
         self._cdf = None
 
-    def draw(self, rng: np.random.Generator) -> tuple[tuple[str, str], Region] | None:
-        """A (key, leaf) drawn in proportion to its weight (one ``rng.random()``), or None (no draw) when no
-        leaf has a positive interest."""
+    def _cumulate(self) -> None:
         if self._cdf is None:
             where = self.positive.nonzero()[0]
             self._cdf = self.w.cumsum()
             self._total = self.w[where].sum()
             self._last = int(where[-1]) if where.size else -1
-        if self._last < 0:
-            return None
-        i = min(int(self._cdf.searchsorted(rng.random() * self._total, side="right")), self._last)
+
+    def _at(self, i: int) -> tuple[tuple[str, str], Region]:
         for key in reversed(self.keys):
             if i >= self.start[key]:
                 return key, self.slots[key][i - self.start[key]]
         raise AssertionError("unreachable: a drawn position lies in a segment")
+
+    def draw(self, rng: np.random.Generator) -> tuple[tuple[str, str], Region] | None:
+        """A (key, leaf) drawn in proportion to its weight (one ``rng.random()``), or None (no draw) when no
+        leaf has a positive interest."""
+        self._cumulate()
+        if self._last < 0:
+            return None
+        return self._at(min(int(self._cdf.searchsorted(rng.random() * self._total, side="right")), self._last))
+
+    def draw_many(self, rng: np.random.Generator, n: int) -> list[tuple[tuple[str, str], Region]]:
+        """``n`` independent draws of :meth:`draw` (one ``rng.random(n)``), or [] (no draw) when no leaf has a
+        positive interest."""
+        self._cumulate()
+        if self._last < 0:
+            return []
+        positions = np.minimum(self._cdf.searchsorted(rng.random(n) * self._total, side="right"), self._last)
+        return [self._at(i) for i in positions.tolist()]

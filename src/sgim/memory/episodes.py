@@ -115,6 +115,54 @@ class Memory:
         self.n += 1
         return i
 
+    def add_many(self, actions: list[np.ndarray], outcomes: dict[str, np.ndarray], changed: dict[str, np.ndarray], *,
+                 strategy: np.ndarray, task: np.ndarray, goal: list, competence: np.ndarray, teacher: np.ndarray,
+                 procedure: list) -> range:
+        """Record m episodes at once (a batch, ``learner.batch``): what m calls of :meth:`add` record, with
+        the columns written by slices and each NN index fed once.  ``outcomes`` / ``changed`` are columns
+        ({space: (m, dim)}, {space: (m,)}); ``goal`` and ``procedure`` are lists with None where absent.
+        Returns the episodes' ids."""
+        m = len(actions)
+        lengths = [len(a) for a in actions]
+        if max(lengths, default=0) > self.max_primitives:
+            raise ValueError(f"a compound action of {max(lengths)} primitives exceeds max_primitives = {self.max_primitives}")
+        if any(p is not None and len(p) > self.procedure_length for p in procedure):
+            raise ValueError(f"a procedure exceeds procedure.length = {self.procedure_length}")
+        while self.n + m > self.capacity:
+            self._grow()
+        i0 = self.n
+        rows = slice(i0, i0 + m)
+        if len(set(lengths)) == 1:
+            self.actions[rows, : lengths[0]] = np.asarray(actions)
+        else:
+            for j, a in enumerate(actions):
+                self.actions[i0 + j, : len(a)] = a
+        self.n_primitives[rows] = lengths
+        self.strategy[rows] = strategy
+        self.teacher[rows] = teacher
+        self.task[rows] = task
+        self.competence[rows] = competence
+        for j, g in enumerate(goal):
+            if g is not None:
+                self.goal[i0 + j, : len(g)] = g
+        for j, p in enumerate(procedure):
+            if p is not None:
+                for s, (name, g) in enumerate(zip(p.spaces, p.goals)):
+                    self.procedure_spaces[i0 + j, s] = self._space_code[name]
+                    self.procedure_goals[i0 + j, s, : len(g)] = g
+        for k, space in self.spaces.items():
+            self.outcomes[k][rows] = outcomes[k]
+            self.changed[k][rows] = changed[k]
+            where = np.flatnonzero(changed[k])
+            if where.size:
+                u = space.normalise(outcomes[k][where])
+                self.index[k].add_many(u, i0 + where)
+                by_procedure = [r for r, j in enumerate(where) if procedure[j] is not None and k not in procedure[j].spaces]
+                if by_procedure:
+                    self.procedure_index[k].add_many(u[by_procedure], i0 + where[by_procedure])
+        self.n += m
+        return range(i0, i0 + m)
+
     def procedure(self, i: int) -> Procedure | None:
         """The procedure executed at episode ``i``, or None."""
         codes = self.procedure_spaces[i]

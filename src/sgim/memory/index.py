@@ -39,6 +39,22 @@ class NNIndex:
         self.points[self.n] = point
         self.ids[self.n] = id_
         self.n += 1
+        self._maybe_rebuild()
+
+    def add_many(self, points: np.ndarray, ids: np.ndarray) -> None:
+        """Add the rows of ``points`` (m, dim) with their ``ids`` (m,), in order."""
+        m = len(ids)
+        capacity = len(self.ids)
+        while self.n + m > capacity:
+            capacity *= 2
+        if capacity > len(self.ids):
+            self._grow(capacity)
+        self.points[self.n: self.n + m] = points
+        self.ids[self.n: self.n + m] = ids
+        self.n += m
+        self._maybe_rebuild()
+
+    def _maybe_rebuild(self) -> None:
         if self.n - self.n_tree > max(self.min_buffer, 2.0 * math.sqrt(self.n)):
             self.n_tree = self.n
             self._build_tree()
@@ -70,6 +86,8 @@ class NNIndex:
         k = min(int(k), self.n)
         if k <= 0:
             return np.empty((len(x), 0)), np.empty((len(x), 0), dtype=np.int64)
+        if k == 1:
+            return self._nearest_rows(x)
         parts_d, parts_i = [], []
         if self.tree is not None:
             kt = min(k, self.n_tree)
@@ -106,6 +124,22 @@ class NNIndex:
         if best_i < 0:
             return np.inf, -1
         return float(best_d), int(self.ids[best_i])
+
+    def _nearest_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``query(x, 1)`` of m rows (the stable sort's answer: the tree wins a tie, then the buffer's first point),
+        by the buffer's ``argmin`` instead of a merge and a sort."""
+        m = len(x)
+        best_d, best_i = np.full(m, np.inf), np.full(m, -1, dtype=np.int64)
+        if self.tree is not None:
+            best_d, best_i = self.tree.query(x)
+        if self.n > self.n_tree:
+            diff = x[:, None, :] - self.points[None, self.n_tree: self.n, :]
+            d = np.sqrt(np.einsum("mbj,mbj->mb", diff, diff))
+            j = d.argmin(axis=1)
+            dj = d[np.arange(m), j]
+            take = (dj < best_d) | (best_i < 0)
+            best_d, best_i = np.where(take, dj, best_d), np.where(take, self.n_tree + j, best_i)
+        return best_d[:, None], self.ids[best_i][:, None]
 
     def _query_one(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """One query point: the same answer as :meth:`query`, with less overhead (the per-episode path)."""

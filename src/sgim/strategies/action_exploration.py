@@ -41,3 +41,25 @@ class ActionExploration(Strategy):
                 base = learner.memory.compound(int(ids[0]))
                 return Attempt(perturb(base, space, self.noise, rng), info={"from_episode": int(ids[0])})
         return Attempt(random_compound(space, 1, rng))
+
+    def attempt_many(self, learner, tasks, goals, rng):
+        """:meth:`attempt` for a batch: one inverse-model query per task, and the noise of every perturbed
+        action in one draw."""
+        space = learner.env.action_space
+        explore = rng.random(len(tasks)) >= self.random_rate
+        bases: dict[int, int] = {}
+        for task in dict.fromkeys(tasks):
+            idx = [i for i, t in enumerate(tasks) if t == task and explore[i]]
+            if idx:
+                ids, _, _ = learner.best_actions(task, np.array([goals[i] for i in idx]), self.max_primitives)
+                bases.update((i, int(e)) for i, e in zip(idx, ids) if e >= 0)
+        out: list[Attempt | None] = [None] * len(tasks)
+        if bases:
+            known = list(bases)
+            parts = [learner.memory.compound(bases[i]) for i in known]
+            rows = perturb(np.concatenate(parts), space, self.noise, rng)
+            start = 0
+            for i, p in zip(known, parts):
+                out[i] = Attempt(rows[start: start + len(p)], info={"from_episode": bases[i]})
+                start += len(p)
+        return [a if a is not None else Attempt(random_compound(space, 1, rng)) for a in out]

@@ -61,6 +61,11 @@ class Strategy:
     def attempt(self, learner, task: str | None, goal: np.ndarray | None, rng: np.random.Generator) -> Attempt:
         raise NotImplementedError
 
+    def attempt_many(self, learner, tasks: list, goals: list, rng: np.random.Generator) -> list[Attempt]:
+        """The attempts of several episodes of a batch (``learner.batch``), all from the learner as it stands;
+        the default makes them one by one."""
+        return [self.attempt(learner, t, g, rng) for t, g in zip(tasks, goals)]
+
     def interest_measure(self, learner) -> float:
         """The competence-like measure in [0, 1] of the episode just run, whose progress is this goal-less
         strategy's interest (only for ``own_interest`` strategies)."""
