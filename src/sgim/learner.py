@@ -22,7 +22,11 @@ Algorithms differ only by the strategies and task set they configure
 * a goal-less strategy with ``own_interest`` is chosen by the interest map
   like the others: the map holds a one-dimensional pseudo-task named after the
   strategy, fed with ``strategy.interest_measure(learner)`` after each of its
-  episodes (its goal is ignored).  All randomness comes from the run's seed through
+  episodes (its goal is ignored).
+
+With ``learner.batch`` = B > 1, lines 1 to 3 run B episodes at a time and lines 4
+to 6 then learn from them in order (:mod:`sgim.batch`); B = 1 is the loop above.
+All randomness comes from the run's seed through
 ``numpy.random.SeedSequence(seed).spawn``: one generator for selection, one
 for the strategies, one for the environment.
 """
