@@ -46,7 +46,7 @@ def _p(default, doc, rule=None):
 
 
 PARAMETERS: dict[str, Param] = {
-    "learner.batch": _p(1, "episodes planned together: B (strategy, task, goal) chosen from the interest map as it stands, run, then learned from one by one (1 = Alg. 1 exactly; > 1 trades some accuracy for speed)", _at_least(1)),
+    "learner.batch": _p(1, "episodes planned together: B (strategy, task, goal) chosen from the interest map as it stands, their means from the memory as it stands, run, then learned from in order (1 = Alg. 1 exactly; > 1 is faster, and within a batch nothing learned from its own episodes is used)", _at_least(1)),
     "competence.scale": _p(0.25, "kappa in competence(d) = exp(-d / kappa), d the normalised goal-outcome distance", _positive()),
     "competence.gamma": _p(1.2, "length penalty gamma: a means of n primitives costs d * gamma^n", _at_least(1.0)),
     "explore.noise": _p(0.05, "sigma of the Gaussian noise on action parameters, as a fraction of each parameter's range", _at_least(0.0)),
