@@ -52,3 +52,6 @@ bench-chime: $(VENV)/.installed
 .PHONY: bench-chime-setups12
 bench-chime-setups12: $(VENV)/.installed
 	$(BIN)/python benchmarks/chime_setups12.py
+.PHONY: bench-batch
+bench-batch: $(VENV)/.installed
+	$(BIN)/python benchmarks/batch.py
