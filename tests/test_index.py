@@ -78,3 +78,14 @@ def test_nearest_is_query_of_one_bit_for_bit(n, dim, seed):
 
 def test_nearest_of_an_empty_index():
     assert NNIndex(2).nearest(np.zeros(2)) == (np.inf, -1)
+
+
+def test_buffer_distances_are_the_broadcast_ones_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for dim in (1, 2, 3, 5):
+        index = NNIndex(dim, min_buffer=300)
+        for i, p in enumerate(rng.random((200, dim))):
+            index.add(p, i)
+        x = rng.random((40, dim))
+        diff = x[:, None, :] - index.points[None, index.n_tree: index.n, :]
+        assert np.array_equal(index._buffer_distances(x), np.sqrt(np.einsum("mbj,mbj->mb", diff, diff)))

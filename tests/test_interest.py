@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from sgim.interest import InterestMap, Region, progress, split_score
+from sgim.interest.region import cut_quantiles, pairwise_sum, quantiles
 
 
 def test_progress_is_the_difference_of_half_means():
@@ -179,3 +180,57 @@ def test_cached_leaf_weights_draw_what_main_drew():
         for im in (ours, ref):
             im.update(strategy, task, goal, comp)
     assert sum(len(ls) for ls in ours.leaves.values()) > 20
+
+
+def test_pairwise_sum_has_the_bits_of_np_add_reduce():
+    rng = np.random.default_rng(6)
+    for t in range(3000):
+        n = int(rng.integers(0, 400))
+        x = rng.random(n) * 10.0 ** rng.integers(-4, 4, n) * rng.choice([-1.0, 1.0], n)
+        if t % 5 == 0:
+            x[rng.random(n) < 0.3] = -0.0
+        expected = float(np.add.reduce(x))
+        got = pairwise_sum(x.tolist())
+        assert got == expected and np.signbit(got) == np.signbit(expected), n
+
+
+def test_quantiles_have_the_bits_of_np_quantile():
+    rng = np.random.default_rng(7)
+    for t in range(3000):
+        n, k = int(rng.integers(1, 120)), int(rng.integers(1, 20))
+        x = rng.random(n)
+        if t % 3 == 0:
+            x = np.round(x, int(rng.integers(0, 3)))   # ties
+        expected = np.quantile(x, np.linspace(0, 1, k + 2)[1:-1]).tolist()
+        assert quantiles(x.tolist(), cut_quantiles(k)) == expected
+
+
+def _numpy_best_cut(region, window, candidate_cuts):
+    """The cut as main computed it before the plain-Python one: masks, np.quantile, np.unique."""
+    g, c = np.asarray(region.goals), np.asarray(region.competences)
+    best, cut = 0.0, None
+    for j in range(g.shape[1]):
+        for v in np.unique(np.quantile(g[:, j], np.linspace(0, 1, candidate_cuts + 2)[1:-1])):
+            left = g[:, j] < v
+            nl = int(np.count_nonzero(left))
+            if 0 < nl < len(g):
+                s = split_score(nl, len(g) - nl, progress(c[left], window), progress(c[~left], window))
+                if s > best:
+                    best, cut = s, (j, float(v))
+    return cut
+
+
+def test_best_cut_is_the_numpy_cut():
+    rng = np.random.default_rng(8)
+    found = 0
+    for t in range(400):
+        dim, n, k = int(rng.integers(1, 4)), int(rng.integers(3, 80)), int(rng.integers(1, 12))
+        region = Region(np.zeros(dim), np.ones(dim))
+        for _ in range(n):
+            g = rng.random(dim) if t % 4 else np.round(rng.random(dim), 1)
+            region.add(g, float(np.exp(-3 * rng.random())), 20)
+        expected = _numpy_best_cut(region, 20, k)
+        found += expected is not None
+        if expected is not None:
+            assert region.best_cut(20, k) == expected
+    assert found > 300

@@ -103,13 +103,15 @@ class SimpleArm(Environment):
     def execute_many(self, actions: list[np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """:meth:`execute` of each compound action from the reset posture, in one vectorised pass: the last
         postures' forward kinematics and one (m, 2) noise draw (the same distribution as m calls)."""
-        lengths = [len(a) if np.ndim(a) == 2 else 1 for a in actions]
         try:
-            rows = self.action_space.check_compound(np.concatenate([np.reshape(a, (n, -1)) for a, n in zip(actions, lengths)]))
-        except ValueError:   # one of them is wrong: check each, for the message that names the problem
-            for a in actions:
-                self.action_space.check_compound(a)
-            raise
+            rows = np.concatenate(actions)   # (n_1 + ... + n_m, 3) when every action is an (n, 3) array
+            if rows.ndim != 2 or rows.shape[1] != 3:
+                raise ValueError
+            lengths = [len(a) for a in actions]
+            rows = self.action_space.check_compound(rows)
+        except ValueError:   # a single primitive of shape (3,), or a wrong action: each on its own
+            lengths = [len(self.action_space.check_compound(a)) for a in actions]
+            rows = np.concatenate([self.action_space.check_compound(a) for a in actions])
         last = rows[np.cumsum(lengths) - 1]
         hand = self.forward(last) + self.noise * self.np_random.standard_normal((len(actions), 2))
         hand = np.clip(hand, HAND_LOW, HAND_HIGH)

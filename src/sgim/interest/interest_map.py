@@ -150,7 +150,7 @@ class InterestMap:
     def update(self, strategy: str, task: str, goal: np.ndarray, competence: float) -> None:
         """Add the goal's competence to its leaf; split the leaf when it holds too many goals."""
         key = (task, strategy)
-        leaf = self.trees[key].leaf_for(goal)
+        leaf = self.trees[key].leaf_for(goal.tolist())   # Python floats: the descent compares them faster
         leaf.add(goal, competence, self.window)
         if self._weights is not None:
             self._weights.set(key, leaf, self.costs[strategy])

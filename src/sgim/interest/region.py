@@ -17,20 +17,83 @@ separates progress (all scores 0) it halves its longest side at the median.
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
+
+
+def pairwise_sum(x: list[float]) -> float:
+    """``float(np.add.reduce(np.array(x)))`` in plain Python, the same bits: numpy's pairwise summation
+    (below 8 terms in sequence, up to 128 in 8 interleaved partial sums, above that halves at multiples
+    of 8), without numpy's call overhead on a window of a few floats."""
+    return _pairwise(x, 0, len(x))
+
+
+def _pairwise(x: list[float], lo: int, n: int) -> float:
+    if n < 8:
+        s = 0.0
+        for i in range(lo, lo + n):
+            s += x[i]
+        return s
+    if n <= 128:
+        r0, r1, r2, r3, r4, r5, r6, r7 = x[lo: lo + 8]
+        end = lo + n - n % 8
+        for i in range(lo + 8, end, 8):
+            r0 += x[i]
+            r1 += x[i + 1]
+            r2 += x[i + 2]
+            r3 += x[i + 3]
+            r4 += x[i + 4]
+            r5 += x[i + 5]
+            r6 += x[i + 6]
+            r7 += x[i + 7]
+        s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(end, lo + n):
+            s += x[i]
+        return s
+    half = n // 2
+    half -= half % 8
+    return _pairwise(x, lo, half) + _pairwise(x, lo + half, n - half)
+
+
+@functools.lru_cache(maxsize=None)
+def cut_quantiles(candidate_cuts: int) -> tuple[float, ...]:
+    """The evenly spaced quantiles of the candidate cuts: ``np.linspace(0, 1, candidate_cuts + 2)[1:-1]``."""
+    return tuple(np.linspace(0, 1, candidate_cuts + 2)[1:-1].tolist())
+
+
+def quantiles(values: list[float], qs: tuple[float, ...]) -> list[float]:
+    """``np.quantile(values, qs)`` (method 'linear') in plain Python, the same bits: at the virtual index
+    ``i = (n - 1) q`` of the sorted values, ``a + (b - a) t`` with a, b the values around it and
+    ``t = i - floor(i)``, or ``b - (b - a)(1 - t)`` when t >= 1/2; the last value from ``i >= n - 1``."""
+    x = sorted(values)
+    n = len(x)
+    out = []
+    for q in qs:
+        i = (n - 1) * q
+        lo = -1 if i >= n - 1 else math.floor(i)
+        hi = -1 if lo == -1 else lo + 1
+        a, b = x[lo], x[hi]
+        t = i - lo
+        d = b - a
+        out.append(b - d * (1 - t) if t >= 0.5 else a + d * t)
+    return out
 
 
 def progress(competences, window: int) -> float:
     """|mean of the newer half - mean of the older half| of the last ``window`` competences (0 below 2).
 
-    ``competences`` is a list or an array.  Only the window is converted, and each mean is
-    ``np.add.reduce / n``, the arithmetic of ``np.mean`` without its overhead (the same bits)."""
+    ``competences`` is a list or an array.  Each mean is a :func:`pairwise_sum` over n, the arithmetic
+    of ``np.mean`` (the same bits) without its overhead."""
     c = competences[-window:]
+    if not isinstance(c, list):
+        c = c.tolist()
     n = len(c)
     if n < 2:
         return 0.0
     h = n // 2
-    return abs(float(np.add.reduce(c[h:], dtype=float)) / (n - h) - float(np.add.reduce(c[:h], dtype=float)) / h)
+    return abs(pairwise_sum(c[h:]) / (n - h) - pairwise_sum(c[:h]) / h)
 
 
 def split_score(n_left: int, n_right: int, progress_left: float, progress_right: float) -> float:
@@ -71,18 +134,21 @@ class Region:
     def best_cut(self, window: int, candidate_cuts: int) -> tuple[int, float]:
         """(dimension, value) of the best split (see the module docstring)."""
         g = np.asarray(self.goals)
-        c = np.asarray(self.competences)
+        c = self.competences
+        n = len(c)
         best, cut = 0.0, None
-        qs = np.linspace(0, 1, candidate_cuts + 2)[1:-1]
+        qs = cut_quantiles(candidate_cuts)
         for j in range(g.shape[1]):
-            for v in np.unique(np.quantile(g[:, j], qs)):
-                left = g[:, j] < v
-                nl = int(np.count_nonzero(left))
-                if nl == 0 or nl == len(g):
+            col = g[:, j].tolist()
+            for v in sorted(set(quantiles(col, qs))):   # np.unique of np.quantile
+                left = [ci for x, ci in zip(col, c) if x < v]
+                nl = len(left)
+                if nl == 0 or nl == n:
                     continue
-                s = split_score(nl, len(g) - nl, progress(c[left], window), progress(c[~left], window))
+                right = [ci for x, ci in zip(col, c) if not x < v]
+                s = split_score(nl, n - nl, progress(left, window), progress(right, window))
                 if s > best:
-                    best, cut = s, (j, float(v))
+                    best, cut = s, (j, v)
         if cut is None:
             j = int(np.argmax(self.hi - self.lo))
             v = float(np.median(g[:, j]))

@@ -142,9 +142,13 @@ class Memory:
         self.teacher[rows] = teacher
         self.task[rows] = task
         self.competence[rows] = competence
-        for j, g in enumerate(goal):
-            if g is not None:
-                self.goal[i0 + j, : len(g)] = g
+        dims = {None if g is None else len(g) for g in goal}
+        if len(dims) == 1 and None not in dims:   # one task's goals: one slice
+            self.goal[rows, : dims.pop()] = goal
+        else:
+            for j, g in enumerate(goal):
+                if g is not None:
+                    self.goal[i0 + j, : len(g)] = g
         for j, p in enumerate(procedure):
             if p is not None:
                 for s, (name, g) in enumerate(zip(p.spaces, p.goals)):

@@ -95,9 +95,7 @@ class NNIndex:
             parts_d.append(np.reshape(d, (len(x), kt)))
             parts_i.append(np.reshape(i, (len(x), kt)))
         if self.n > self.n_tree:
-            buf = self.points[self.n_tree: self.n]
-            diff = x[:, None, :] - buf[None, :, :]
-            d = np.sqrt(np.einsum("mbj,mbj->mb", diff, diff))
+            d = self._buffer_distances(x)
             parts_d.append(d)
             parts_i.append(np.broadcast_to(np.arange(self.n_tree, self.n), d.shape))
         d = np.concatenate(parts_d, axis=1)
@@ -125,6 +123,16 @@ class NNIndex:
             return np.inf, -1
         return float(best_d), int(self.ids[best_i])
 
+    def _buffer_distances(self, x: np.ndarray) -> np.ndarray:
+        """The (m, b) distances of the m rows of ``x`` to the buffer's b points: ``sqrt(einsum)`` of their
+        differences, written one coordinate at a time into the (m, b, dim) array (the same numbers as the
+        broadcast ``x[:, None] - buffer[None]``, which costs about 5x more with dim = 2 or 3)."""
+        buf = self.points[self.n_tree: self.n]
+        diff = np.empty((len(x), len(buf), self.dim))
+        for k in range(self.dim):
+            np.subtract(x[:, k, None], buf[:, k], out=diff[:, :, k])
+        return np.sqrt(np.einsum("mbj,mbj->mb", diff, diff))
+
     def _nearest_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``query(x, 1)`` of m rows (the stable sort's answer: the tree wins a tie, then the buffer's first point),
         by the buffer's ``argmin`` instead of a merge and a sort."""
@@ -133,8 +141,7 @@ class NNIndex:
         if self.tree is not None:
             best_d, best_i = self.tree.query(x)
         if self.n > self.n_tree:
-            diff = x[:, None, :] - self.points[None, self.n_tree: self.n, :]
-            d = np.sqrt(np.einsum("mbj,mbj->mb", diff, diff))
+            d = self._buffer_distances(x)
             j = d.argmin(axis=1)
             dj = d[np.arange(m), j]
             take = (dj < best_d) | (best_i < 0)

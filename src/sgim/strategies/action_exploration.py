@@ -56,10 +56,10 @@ class ActionExploration(Strategy):
         out: list[Attempt | None] = [None] * len(tasks)
         if bases:
             known = list(bases)
-            parts = [learner.memory.compound(bases[i]) for i in known]
-            rows = perturb(np.concatenate(parts), space, self.noise, rng)
-            start = 0
-            for i, p in zip(known, parts):
-                out[i] = Attempt(rows[start: start + len(p)], info={"from_episode": bases[i]})
-                start += len(p)
+            sources = [bases[i] for i in known]
+            lengths = learner.memory.n_primitives[sources].tolist()
+            # the known compound actions padded to the longest, perturbed at once, each cut back to its length
+            rows = perturb(learner.memory.actions[sources, : max(lengths)], space, self.noise, rng)
+            for i, source, n, r in zip(known, sources, lengths, rows):
+                out[i] = Attempt(r[:n], info={"from_episode": source})
         return [a if a is not None else Attempt(random_compound(space, 1, rng)) for a in out]
