@@ -1,5 +1,7 @@
 """Batched episodes (learner.batch > 1): the same learner, its lines 1 to 3 run B episodes at a time."""
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -47,8 +49,20 @@ def test_within_a_batch_the_map_and_memory_stand_still():
     assert learner.memory.n == 64 and (learner.memory.task[:64] == 0).all()
 
 
+def test_chunks_past_the_first_tree_rebuild():
+    """Memory.add_many feeds the NN index as one add per episode would: the same tree over the same points
+    (n_tree compared) however the run is cut, past min_buffer = 256 points."""
+    ov = {"learner.batch": 16}
+    whole = make_learner("sagg-riac", "mobile-push", seed=3, overrides=ov).run(700)
+    cut = make_learner("sagg-riac", "mobile-push", seed=3, overrides=ov)
+    for n in [7] * 100:
+        cut.run(n)
+    assert whole.memory.index["robot"].n_tree > 256
+    assert_same_learner(whole, cut)
+
+
 @pytest.mark.parametrize("algo, env", [("sgim-pb", "arm-pen-joysticks"), ("random", "arm-sounds"),
-                                       ("chime", "mobile-push")])
+                                       ("im-pb", "mobile-push")])
 def test_a_checkpoint_in_the_middle_of_a_batch_continues_exactly(algo, env):
     ov = {"learner.batch": 8}
     straight = make_learner(algo, env, seed=2, overrides=ov).run(44)
@@ -60,12 +74,25 @@ def test_a_checkpoint_in_the_middle_of_a_batch_continues_exactly(algo, env):
 
 
 def test_batched_run_with_evaluations_and_a_resume(tmp_path):
-    """run_experiment cuts the batches at evaluation points and checkpoints without changing the run."""
+    """run_experiment cuts the batches at evaluation points and checkpoints without changing the run, and a
+    run resumed from a checkpoint in the middle of a batch (episode 105 = 6 x 16 + 9) ends as the run left
+    alone."""
     run = dict(episodes=120, seed=1, eval_every=50, checkpoint_every=35, overrides={"learner.batch": 16})
     run_experiment("arm-pen-joysticks", "sagg-riac", out=tmp_path / "a", **run)
     other = dict(run, checkpoint_every=1000)
     run_experiment("arm-pen-joysticks", "sagg-riac", out=tmp_path / "b", **other)
     assert_same_run(tmp_path / "a", tmp_path / "b")
+    shutil.copytree(tmp_path / "a", tmp_path / "c")
+    for name in ("summary.json", "episodes.parquet", "metrics.parquet", "checkpoints/ckpt-000000120.npz"):
+        (tmp_path / "c" / name).unlink()
+    result = run_experiment("arm-pen-joysticks", "sagg-riac", out=tmp_path / "c", resume=True, **run)
+    assert result.resumed_from == 105
+    assert_same_run(tmp_path / "a", tmp_path / "c")
+
+
+def test_chime_refuses_batches():
+    with pytest.raises(ConfigError, match="learner.batch must be 1 for a dynamic task set"):
+        make_learner("chime", "mobile-push", seed=0, overrides={"learner.batch": 8})
 
 
 def test_batched_goal_babbling_learns_as_well():
@@ -83,12 +110,13 @@ def test_batched_goal_babbling_learns_as_well():
 
 
 def test_bad_batch_size():
-    with pytest.raises(ConfigError, match="learner.batch must be >= 1, got 0"):
-        make_learner("sagg-riac", "simple-arm", seed=0, overrides={"learner.batch": 0})
+    for bad, rule in ((0, r"must be in \[1, 4096\], got 0"), (10**7, "must be in"), (2.5, "expected an int")):
+        with pytest.raises(ConfigError, match=rule):
+            make_learner("sagg-riac", "simple-arm", seed=0, overrides={"learner.batch": bad})
 
 
 # ------------------------------------------------------------------ the pieces
-@pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds", "simple-arm"])
+@pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds", "mobile-push", "simple-arm"])
 def test_execute_many_is_reset_then_execute_in_turn(name):
     a, b = make_env(name), make_env(name)
     a.reset(seed=5)
@@ -110,11 +138,14 @@ def test_execute_many_names_a_bad_action():
     good = env.action_space.sample(np.random.default_rng(0), 1)
     with pytest.raises(ValueError, match="outside the action bounds"):
         env.execute_many([good, good + 10.0])
-    with pytest.raises(ValueError, match=r"must have shape \(n, 3\)"):
+    with pytest.raises(ValueError, match=r"must have shape \(n, 3\) with n >= 1, got \(1, 2\)"):
         env.execute_many([good, np.zeros((1, 2))])
+    with pytest.raises(ValueError, match=r"got \(0, 3\)"):
+        env.execute_many([np.zeros((0, 3)), good])
 
 
-def test_memory_add_many_is_m_adds():
+@pytest.mark.parametrize("every_goal", [False, True])
+def test_memory_add_many_is_m_adds(every_goal):
     spaces = make_env("arm-pen-joysticks").outcome_spaces
     names = list(spaces)
     rng = np.random.default_rng(1)
@@ -123,7 +154,7 @@ def test_memory_add_many_is_m_adds():
     actions = [rng.random((int(n), 3)) for n in rng.integers(1, 4, m)]
     outcomes = {k: rng.random((m, s.dim)) for k, s in spaces.items()}
     changed = {k: rng.random(m) < 0.6 for k in spaces}
-    goals = [rng.random(2) if i % 3 else None for i in range(m)]
+    goals = [rng.random(2) if i % 3 or every_goal else None for i in range(m)]
     procs = [Procedure((names[0], names[1]), (rng.random(2), rng.random(2))) if i % 5 == 0 else None for i in range(m)]
     strategy, task, teacher = rng.integers(0, 2, m), rng.integers(-1, 3, m), rng.integers(-1, 1, m)
     comp = rng.random(m)

@@ -47,6 +47,7 @@ def memory_columns(learner):
         idx = m.index[k]
         cols[f"index/{k}/points"] = idx.points[: idx.n]
         cols[f"index/{k}/ids"] = idx.ids[: idx.n]
+        cols[f"index/{k}/n_tree"] = np.array([idx.n_tree])
     return cols
 
 
@@ -101,6 +102,18 @@ def test_every_algorithm_and_environment_round_trips(algo, env):
     straight = make_learner(algo, env, seed=2, overrides=overrides).run(50)
     restored = ck.decode(*ck.encode(make_learner(algo, env, seed=2, overrides=overrides).run(30)))
     restored.run(20)
+    assert_same_learner(straight, restored)
+
+
+def test_chime_round_trip_past_its_models_trees():
+    """CHIME's model data search a k-d tree from 512 points on: a checkpoint keeps the points it was built on,
+    so the restored learner asks the same tree (it was rebuilt over other rows, and the runs parted)."""
+    straight = make_learner("chime", "mobile-push", seed=5).run(300)
+    cut = make_learner("chime", "mobile-push", seed=5).run(200)
+    assert max(len(m.data.rows) for m in cut.models.models) > 512
+    restored = ck.decode(*ck.encode(cut))
+    restored.run(100)
+    assert np.array_equal(straight.memory.actions[:300], restored.memory.actions[:300])
     assert_same_learner(straight, restored)
 
 

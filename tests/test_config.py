@@ -21,7 +21,7 @@ def test_overrides_are_typed():
     (["nope=1"], "unknown parameter 'nope'"),
     (["explore.noise=abc"], "explore.noise: expected a float"),
     (["explore.noise=-0.1"], "explore.noise must be >= 0.0"),
-    (["interest.split_threshold=2.5"], "interest.split_threshold: expected a int"),
+    (["interest.split_threshold=2.5"], "interest.split_threshold: expected an int"),
     (["interest.p_random=0.5"], "must sum to 1"),
     (["env.pen=[1]"], "env.pen: expected a list of 2"),
     (["explore.noise"], "key=value"),

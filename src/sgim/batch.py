@@ -9,14 +9,17 @@ At the start of each batch (episodes kB to kB + B - 1 of the run) the learner
   (:meth:`~sgim.envs.base.Environment.execute_many`, line 3),
 
 and then learns from the episodes in order, as lines 4 to 6 do: competence,
-memory (columns written by slices, each NN index fed once), interest map (one
-update per episode, splits included).  A dynamic task set (CHIME) learns from
-them one by one, so that each model update sees the memory before it.
+memory (columns written by slices, each NN index fed as by one episode at a
+time), interest map (one update per episode, splits included).  A dynamic task
+set (CHIME) runs one episode at a time: its models learn from each primitive as
+it runs and its closed-loop plans from what they learned, so the learner
+refuses ``learner.batch > 1`` for it.
 
 The trade-off: within a batch, goal choice and the inverse model do not see the
 batch's own episodes.  Batches are aligned on the episode count, so how a run
 is cut (evaluation points, checkpoints, a resume) does not change its episodes;
-the planned batch is part of the learner's state.  ``B = 1`` is Alg. 1 exactly
+the planned batch is part of the learner's state (a run that stops inside a batch has
+executed the rest of it without learning from it yet).  ``B = 1`` is Alg. 1 exactly
 (:meth:`sgim.learner.Learner.step`).
 """
 
@@ -27,7 +30,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .competence import competence, normalised_distance
-from .envs.base import Observation, stack_observations
 from .strategies import Attempt
 
 
@@ -62,20 +64,9 @@ def plan(learner, size: int) -> PlannedEpisodes:
                                      [None if own else choices[i][2] for i in idx], learner.rng_explore)
         for i, a in zip(idx, made):
             attempts[i] = a
-    env = learner.env
-    if all(a.run is None for a in attempts):
-        outcomes, changed = env.execute_many([a.actions for a in attempts])
-    else:
-        observations = []
-        for a in attempts:
-            context = env.reset()
-            if a.run is None:
-                observations.append(env.execute(a.actions))
-            else:
-                a.actions, obs = a.run(env, context)
-                a.run = None   # executed: what is left is data (a checkpoint can hold it)
-                observations.append(obs)
-        outcomes, changed = stack_observations(observations, env.outcome_spaces)
+    if any(a.run is not None for a in attempts):
+        raise ValueError("a closed-loop attempt cannot run in a batch (learner.batch must be 1)")
+    outcomes, changed = learner.env.execute_many([a.actions for a in attempts])
     return PlannedEpisodes([c[0].name for c in choices], [c[1] for c in choices], [c[2] for c in choices],
                            attempts, outcomes, changed)
 
@@ -84,13 +75,6 @@ def learn(learner, planned: PlannedEpisodes, m: int) -> None:
     """Alg. 1 lines 4 to 6 for the next ``m`` planned episodes, in order."""
     lo, hi = planned.next, planned.next + m
     strategies = [learner.strategies[s] for s in planned.strategies[lo:hi]]
-    if learner.models is not None or any(not s.needs_goal and s.own_interest for s in strategies):
-        for i, strategy in zip(range(lo, hi), strategies):
-            obs = Observation({k: v[i] for k, v in planned.outcomes.items()},
-                              {k: bool(v[i]) for k, v in planned.changed.items()})
-            learner._learn(strategy, planned.tasks[i], planned.goals[i], planned.attempts[i], obs)
-        planned.next = hi
-        return
     tasks, goals = planned.tasks[lo:hi], planned.goals[lo:hi]
     comps = np.full(m, np.nan)
     raw_goals: list[np.ndarray | None] = [None] * m

@@ -32,6 +32,10 @@ def _at_least(x):
     return (lambda v: v >= x), f">= {x}"
 
 
+def _between(lo, hi):
+    return (lambda v: lo <= v <= hi), f"in [{lo}, {hi}]"
+
+
 def _unit():
     return (lambda v: 0.0 <= v <= 1.0), "in [0, 1]"
 
@@ -46,7 +50,7 @@ def _p(default, doc, rule=None):
 
 
 PARAMETERS: dict[str, Param] = {
-    "learner.batch": _p(1, "episodes planned together: B (strategy, task, goal) chosen from the interest map as it stands, their means from the memory as it stands, run, then learned from in order (1 = Alg. 1 exactly; > 1 is faster, and within a batch nothing learned from its own episodes is used)", _at_least(1)),
+    "learner.batch": _p(1, "episodes planned together: B (strategy, task, goal) chosen from the interest map as it stands, their means from the memory as it stands, run, then learned from in order (1 = Alg. 1 exactly; > 1 is faster, and within a batch nothing learned from its own episodes is used)", _between(1, 4096)),
     "competence.scale": _p(0.25, "kappa in competence(d) = exp(-d / kappa), d the normalised goal-outcome distance", _positive()),
     "competence.gamma": _p(1.2, "length penalty gamma: a means of n primitives costs d * gamma^n", _at_least(1.0)),
     "explore.noise": _p(0.05, "sigma of the Gaussian noise on action parameters, as a fraction of each parameter's range", _at_least(0.0)),
@@ -132,7 +136,8 @@ def coerce(key: str, value: Any, default: Any) -> Any:
     elif kind is str:
         if isinstance(value, str):
             return value
-    raise ConfigError(f"{key}: expected a {kind.__name__}, got {value!r}")
+    name = kind.__name__
+    raise ConfigError(f"{key}: expected {'an' if name[0] in 'aeiou' else 'a'} {name}, got {value!r}")
 
 
 def resolve(defaults: dict[str, Any], overrides: dict[str, Any], checks: dict[str, Param] | None = None) -> dict[str, Any]:

@@ -39,6 +39,7 @@ import numpy as np
 
 from . import batch
 from .competence import goal_competence
+from .config import ConfigError
 from .envs.base import Environment
 from .interest import InterestMap
 from .memory import Memory
@@ -98,6 +99,9 @@ class Learner:
         self.resolver = Resolver(self.memory, self.k, self.gamma)
         self.episode = 0
         self.batch = int(config.get("learner.batch", 1))
+        if self.batch > 1 and (models is not None or measured):
+            raise ConfigError(f"learner.batch must be 1 for a dynamic task set (CHIME), got {self.batch}: its models "
+                              "learn from each primitive as it runs, and its plans from what they learned")
         self._planned: batch.PlannedEpisodes | None = None
         self.models = models
         if models is not None:

@@ -166,7 +166,7 @@ class ModelData:
             self._spread = (self.added, float(np.median(d)), n)
         return self._spread[1]
 
-    _checkpoint_transient = ("_tree",)
+    _checkpoint_transient = ("_kdtree",)   # rebuilt after a load from the points it was built on: the same tree
 
     def neighbours(self, Q: np.ndarray, k: int, exclude: np.ndarray | None = None) -> np.ndarray:
         """Positions (m, k') in the data of the k nearest points of each query row, nearest first (exact); with
@@ -179,20 +179,23 @@ class ModelData:
         Q = np.atleast_2d(Q)
         if n < 512:
             return nearest(self.X, Q, k, self.rows, exclude)
-        tree = getattr(self, "_tree", None)
+        tree = getattr(self, "_tree", None)   # (points, rows) of the last build
         if tree is not None:
-            t, t_rows = tree
+            t_rows = tree[1]
             fresh = n - int(np.searchsorted(self.rows, t_rows[-1], side="right"))
             gone = int(np.searchsorted(t_rows, self.rows[0]))
             if fresh > max(256, 2 * np.sqrt(n)) or gone > len(t_rows) // 10:
                 tree = None
         if tree is None:
+            tree = self._tree = (self.X, self.rows.copy())
+            self._kdtree = None
+            fresh, gone = 0, 0
+        t_rows = tree[1]
+        t = getattr(self, "_kdtree", None)
+        if t is None:
             from scipy.spatial import cKDTree
 
-            tree = (cKDTree(self.X), self.rows.copy())
-            self._tree = tree
-            t, t_rows = tree
-            fresh, gone = 0, 0
+            t = self._kdtree = cKDTree(tree[0])
         kt = min(len(t_rows), k + gone + (1 if exclude is not None else 0))
         d_t, i_t = t.query(Q, k=kt)
         d_t, i_t = d_t.reshape(len(Q), kt), i_t.reshape(len(Q), kt)
@@ -216,7 +219,7 @@ class ModelData:
         return out if ok.all() else np.where(ok, out, out[:, :1])
 
     def _checkpoint_restore(self) -> None:
-        self._tree = None
+        self._kdtree = None
 
     @property
     def X(self) -> np.ndarray:

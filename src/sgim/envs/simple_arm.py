@@ -108,6 +108,8 @@ class SimpleArm(Environment):
             if rows.ndim != 2 or rows.shape[1] != 3:
                 raise ValueError
             lengths = [len(a) for a in actions]
+            if min(lengths) < 1:
+                raise ValueError
             rows = self.action_space.check_compound(rows)
         except ValueError:   # a single primitive of shape (3,), or a wrong action: each on its own
             lengths = [len(self.action_space.check_compound(a)) for a in actions]

@@ -40,7 +40,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
-from ..config import PARAMETERS, ConfigError, to_toml
+from ..config import ConfigError, to_toml
 from ..envs import env_class
 from ..evaluation import evaluate, load
 from ..statistics import strategy_share, teacher_share
@@ -119,8 +119,9 @@ def check_same_run(out: Path, run_table: dict, config: dict) -> None:
         if key != "checkpoint_every" and old_run.get(key) != value:
             raise RunFolderError(f"run folder {out} was made with {key} = {old_run.get(key)!r}, not {value!r}; "
                                  "give the same options to resume it (nothing was changed)")
+    defaults = resolve_config(run_table["env"], run_table["algorithm"])
     for key in dict.fromkeys([*old_params, *config]):
-        was = old_params.get(key, PARAMETERS[key].default if key in PARAMETERS else None)   # a key added since: its default
+        was = old_params.get(key, defaults.get(key))   # a key added since the run was made: its default then
         if was != config.get(key):
             raise RunFolderError(f"run folder {out} was made with {key} = {was!r}, not "
                                  f"{config.get(key)!r}; give the same options to resume it (nothing was changed)")
@@ -147,7 +148,7 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
                    notify: Callable[[str], None] | None = None) -> RunResult:
     """Run ``algo`` on ``env`` for ``episodes`` episodes and write the run folder ``out``.
 
-    ``progress(done, total)`` is called after each episode; ``notify(message)``
+    ``progress(done, total)`` is called after each episode (after each batch with ``learner.batch`` > 1); ``notify(message)``
     reports a skipped corrupted checkpoint (default: a line on stderr)."""
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     out = Path(out)

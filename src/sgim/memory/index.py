@@ -42,7 +42,8 @@ class NNIndex:
         self._maybe_rebuild()
 
     def add_many(self, points: np.ndarray, ids: np.ndarray) -> None:
-        """Add the rows of ``points`` (m, dim) with their ``ids`` (m,), in order."""
+        """Add the rows of ``points`` (m, dim) with their ``ids`` (m,), in order: the same index as m calls of
+        :meth:`add` (the tree over the same first points), built at most once."""
         m = len(ids)
         capacity = len(self.ids)
         while self.n + m > capacity:
@@ -51,8 +52,14 @@ class NNIndex:
             self._grow(capacity)
         self.points[self.n: self.n + m] = points
         self.ids[self.n: self.n + m] = ids
+        n_tree = self.n_tree   # the rebuilds m calls of add would make: the tree ends over the points of the last
+        for n in range(self.n + 1, self.n + m + 1):
+            if n - n_tree > max(self.min_buffer, 2.0 * math.sqrt(n)):
+                n_tree = n
         self.n += m
-        self._maybe_rebuild()
+        if n_tree != self.n_tree:
+            self.n_tree = n_tree
+            self._build_tree()
 
     def _maybe_rebuild(self) -> None:
         if self.n - self.n_tree > max(self.min_buffer, 2.0 * math.sqrt(self.n)):
