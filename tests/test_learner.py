@@ -95,3 +95,11 @@ def test_best_means_of_one_goal_with_k_1_is_the_batched_answer():
                 batched = m.best_means(space, g[None, :], 1, learner.gamma, budget)
                 for a, b in zip(one, batched):
                     assert a.shape == b.shape == (1,) and a.dtype == b.dtype and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("algo", ["im-pb", "sgim-pb"])
+def test_procedures_need_two_outcome_spaces(algo):
+    """simple-arm has one outcome space: procedure babbling has no other space to decompose into (it failed
+    at its first random procedure with numpy's 'high <= 0')."""
+    with pytest.raises(ConfigError, match="simple-arm has one \\(hand\\): use sagg-riac or sgim-acts"):
+        make_learner(algo, "simple-arm", seed=0)

@@ -75,6 +75,9 @@ def _sgim_acts(c: dict, env: Environment, seed: int) -> list[Strategy]:
 
 
 def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    if len(env.outcome_spaces) < 2:
+        raise ConfigError(f"procedures decompose a goal into subgoals of other outcome spaces; {env.name} has one "
+                          f"({', '.join(env.outcome_spaces)}): use sagg-riac or sgim-acts there")
     try:
         procedure = ProcedureBabbling(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
     except ValueError as e:
