@@ -121,11 +121,6 @@ class Learner:
             obs = self.env.execute(attempt.actions)                              # line 3
         else:
             attempt.actions, obs = attempt.run(self.env, context)               # line 3, closed loop
-        self._learn(strategy, task, goal, attempt, obs)
-
-    def _learn(self, strategy: Strategy, task: str | None, goal: np.ndarray | None, attempt, obs) -> None:
-        """Alg. 1 lines 4 to 6 for one executed episode."""
-        own = not strategy.needs_goal
         comp, raw_goal = np.nan, None
         if own and task is not None:
             comp = float(strategy.interest_measure(self))
