@@ -119,7 +119,7 @@ class Memory:
                  strategy: np.ndarray, task: np.ndarray, goal: list, competence: np.ndarray, teacher: np.ndarray,
                  procedure: list) -> range:
         """Record m episodes at once (a batch, ``learner.batch``): what m calls of :meth:`add` record, with
-        the columns written by slices and each NN index fed once.  ``outcomes`` / ``changed`` are columns
+        the columns written by slices, each NN index fed as by m adds.  ``outcomes`` / ``changed`` are columns
         ({space: (m, dim)}, {space: (m,)}); ``goal`` and ``procedure`` are lists with None where absent.
         Returns the episodes' ids."""
         m = len(actions)
