@@ -72,14 +72,6 @@ def outcome_changed(value: np.ndarray, rest: np.ndarray) -> bool:
     return changed
 
 
-def stack_observations(observations: list[Observation], spaces) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """The outcomes and changes of several episodes as columns: ({space: (m, dim)}, {space: (m,) bool})."""
-    outcomes = {k: np.array([o.outcomes[k] for o in observations], dtype=float).reshape(len(observations), s.dim)
-                for k, s in spaces.items()}
-    changed = {k: np.array([o.changed[k] for o in observations], dtype=bool) for k in spaces}
-    return outcomes, changed
-
-
 class Environment(ABC):
     """Base class of every sgim environment (see the module docstring for the contract)."""
 
@@ -112,7 +104,9 @@ class Environment(ABC):
         for a in actions:
             self.reset()
             observations.append(self.execute(a))
-        return stack_observations(observations, self.outcome_spaces)
+        outcomes = {k: np.array([o.outcomes[k] for o in observations], dtype=float).reshape(len(actions), s.dim)
+                    for k, s in self.outcome_spaces.items()}
+        return outcomes, {k: np.array([o.changed[k] for o in observations], dtype=bool) for k in self.outcome_spaces}
 
     def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
         """A scripted compound action reaching a random reachable point of ``space`` (the

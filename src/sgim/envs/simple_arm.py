@@ -112,8 +112,9 @@ class SimpleArm(Environment):
                 raise ValueError
             rows = self.action_space.check_compound(rows)
         except ValueError:   # a single primitive of shape (3,), or a wrong action: each on its own
-            lengths = [len(self.action_space.check_compound(a)) for a in actions]
-            rows = np.concatenate([self.action_space.check_compound(a) for a in actions])
+            checked = [self.action_space.check_compound(a) for a in actions]
+            lengths = [len(a) for a in checked]
+            rows = np.concatenate(checked)
         last = rows[np.cumsum(lengths) - 1]
         hand = self.forward(last) + self.noise * self.np_random.standard_normal((len(actions), 2))
         hand = np.clip(hand, HAND_LOW, HAND_HIGH)

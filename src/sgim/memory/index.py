@@ -54,15 +54,20 @@ class NNIndex:
         self.ids[self.n: self.n + m] = ids
         n_tree = self.n_tree   # the rebuilds m calls of add would make: the tree ends over the points of the last
         for n in range(self.n + 1, self.n + m + 1):
-            if n - n_tree > max(self.min_buffer, 2.0 * math.sqrt(n)):
+            if self._rebuild_due(n, n_tree):
                 n_tree = n
         self.n += m
         if n_tree != self.n_tree:
             self.n_tree = n_tree
             self._build_tree()
 
+    def _rebuild_due(self, n: int, n_tree: int) -> bool:
+        """Whether the tree over ``n_tree`` points is rebuilt once the index holds ``n``: the buffer exceeds
+        ``max(min_buffer, 2 sqrt(n))``."""
+        return n - n_tree > max(self.min_buffer, 2.0 * math.sqrt(n))
+
     def _maybe_rebuild(self) -> None:
-        if self.n - self.n_tree > max(self.min_buffer, 2.0 * math.sqrt(self.n)):
+        if self._rebuild_due(self.n, self.n_tree):
             self.n_tree = self.n
             self._build_tree()
 
