@@ -68,7 +68,7 @@ def one_run(args: tuple) -> str:
     result = {"algorithm": algo, "seed": seed, "episodes": episodes, "train_s": round(t_train, 1),
               "eval_s": round(t_eval, 1), "evals": evals}
     if learner.models is not None:
-        from sgim.chime.figures import hierarchy_figure, timeline_figure
+        from sgim.report.chime import hierarchy_figure, timeline_figure
 
         result["events"] = learner.models.summary()
         result["active"] = learner.models.active_models()

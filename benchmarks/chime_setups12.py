@@ -60,7 +60,7 @@ def one_run(args: tuple) -> str:
               "pairs": {f"{j} <- {i}": int((changed[i] & changed[j]).sum()) for j in names for i in names if i != j},
               "events": learner.models.summary(), "active": learner.models.active_models(),
               "min_data": learner.models.params["min_data"]}
-    from sgim.chime.figures import hierarchy_figure, timeline_figure
+    from sgim.report.chime import hierarchy_figure, timeline_figure
 
     title = f"chime on {env_name}, seed {seed}, {episodes} episodes"
     hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title)

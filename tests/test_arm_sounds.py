@@ -7,7 +7,8 @@ import pytest
 
 from sgim.envs import make_env
 from sgim.envs.checker import check_env
-from sgim.envs.sound import db_to_amplitude, midi_to_hz, note_name, read_wav, synthesise, write_wav
+from sgim.envs.sound import db_to_amplitude, midi_to_hz, note_name, synthesise
+from sgim.report.episodes import read_wav, render, write_sound, write_wav
 
 
 @pytest.fixture
@@ -133,7 +134,7 @@ def test_demonstrate_reaches_every_space(env):
 
 def test_wav_of_a_tune(env, tmp_path):
     actions = np.vstack([_play(env, 0, PB), _play(env, 1, PG)])
-    path = env.render_sound(actions, tmp_path / "tune.wav")
+    path = write_sound(env, actions, tmp_path / "tune.wav")
     x, rate = read_wav(path)
     n = int(round(env.note_duration * rate))
     assert rate == 22050 and len(x) == 2 * n                               # two notes of 0.5 s
@@ -145,14 +146,14 @@ def test_wav_of_a_tune(env, tmp_path):
     rms = [np.sqrt(np.mean(x[:n] ** 2)), np.sqrt(np.mean(x[n:] ** 2))]
     assert rms[0] > 0.01                                                   # not silent
     assert rms[1] / rms[0] == pytest.approx(db_to_amplitude(-6.0 + 12.0), rel=0.05)   # 6 dB louder
-    assert path.read_bytes() == env.render_sound(actions, tmp_path / "again.wav").read_bytes()
+    assert path.read_bytes() == write_sound(env, actions, tmp_path / "again.wav").read_bytes()
 
 
 def test_wav_needs_a_sound(env, tmp_path):
     with pytest.raises(ValueError, match="made no sound"):
-        env.render_sound(_to(env, env.starts[0], PB)[None], tmp_path / "x.wav")
+        write_sound(env, _to(env, env.starts[0], PB)[None], tmp_path / "x.wav")
     with pytest.raises(NotImplementedError, match="makes no sound"):
-        make_env("arm-pen-joysticks").render_sound(np.zeros((1, 6)), tmp_path / "y.wav")
+        write_sound(make_env("arm-pen-joysticks"), np.zeros((1, 6)), tmp_path / "y.wav")
     assert not list(tmp_path.iterdir())
 
 
@@ -215,7 +216,7 @@ def test_parameters_can_be_set_from_the_command_line_syntax():
 
 
 def test_render_writes_a_png(env, tmp_path):
-    path = env.render(np.vstack([_play(env, 0, PB), _play(env, 1, PG)]), tmp_path / "ep.png")
+    path = render(env, np.vstack([_play(env, 0, PB), _play(env, 1, PG)]), tmp_path / "ep.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -8,12 +8,12 @@ import pytest
 from sgim import evaluate, load_test_goals, make_learner
 from sgim.config import ConfigError
 from sgim.envs import make_env
-from sgim.experiments import checkpoint as ck
+from sgim.store import checkpoint as ck
 from sgim.experiments.run import run_experiment
 from sgim.interest import InterestMap
 from sgim.memory import Memory
 from sgim.memory.index import NNIndex
-from sgim.procedures import Procedure
+from sgim.spaces import Procedure
 
 from test_checkpoint import assert_same_learner, assert_same_run
 

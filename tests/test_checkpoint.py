@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from sgim import make_learner
-from sgim.experiments import checkpoint as ck
+from sgim.store import checkpoint as ck
 from sgim.experiments.run import TIMINGS, run_experiment
 from sgim.interest import Region
 
@@ -118,7 +118,7 @@ def test_chime_round_trip_past_its_models_trees():
 
 
 def test_round_trip_in_a_fresh_process(saved, tmp_path):
-    code = ("import sys, numpy as np; from sgim.experiments import checkpoint as ck; "
+    code = ("import sys, numpy as np; from sgim.store import checkpoint as ck; "
             "l = ck.load(sys.argv[1])[0]['learner'].run(200); m = l.memory; "
             "np.savez(sys.argv[2], actions=m.actions[:m.n], goal=m.goal[:m.n], draw=l.rng_select.random(4))")
     r = subprocess.run([sys.executable, "-c", code, saved, tmp_path / "o.npz"], capture_output=True, text=True)
@@ -191,7 +191,7 @@ def test_every_structural_kind_round_trips():
     {"$obj": "os:system", "attrs": {}},
     {"$obj": "subprocess:Popen", "attrs": {}},
     {"$func": "builtins:eval"},
-    {"$obj": "sgim.experiments.checkpoint:os", "attrs": {}},       # a module attribute that is not an sgim class
+    {"$obj": "sgim.store.checkpoint:os", "attrs": {}},       # a module attribute that is not an sgim class
     {"$func": "sgim.__builtins__:eval"},
     {"$bitgen": "RandomState", "state": {}},
 ])

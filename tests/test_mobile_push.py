@@ -11,6 +11,7 @@ from sgim.config import ConfigError
 from sgim.envs import make_env
 from sgim.envs.checker import check_env
 from sgim.envs.push_solver import PushSolver, waypoint
+from sgim.report.episodes import render
 
 
 @pytest.fixture
@@ -221,7 +222,7 @@ def test_config_overrides_reach_the_env():
 
 
 def test_render_writes_a_png(push, tmp_path):
-    path = push.render(np.array([[0.5, 0.2], [-0.3, 0.8]]), tmp_path / "ep.png")
+    path = render(push, np.array([[0.5, 0.2], [-0.3, 0.8]]), tmp_path / "ep.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

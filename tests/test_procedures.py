@@ -7,7 +7,7 @@ from sgim import make_learner
 from sgim.config import ConfigError
 from sgim.hierarchy import learned_hierarchy
 from sgim.statistics import strategy_share
-from sgim.procedures import Procedure
+from sgim.spaces import Procedure
 from toy_env import Registers
 
 

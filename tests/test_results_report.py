@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 
 from sgim.cli import app
 from sgim.config import to_toml
+from sgim.report.episodes import render
 
 ENV = "arm-pen-joysticks"
 SPACES = ("hand", "pen")
@@ -151,19 +152,19 @@ def test_report_skips_what_the_runs_do_not_record(small_sweep, tmp_path):
 def test_render_marks_the_goal_where_it_is(monkeypatch, tmp_path):
     """The goal is drawn where it asks things to be: a relative goal from the robot's end, the drawing's two
     ends, the place where a sound is struck."""
-    import sgim.report.draw as draw
+    import sgim.report.episodes as draw
     from sgim.envs import make_env
 
     marked = []
     monkeypatch.setattr(draw, "mark_goal", lambda ax, points, label="goal": marked.append(np.asarray(points, float)))
     push = make_env("mobile-push")
     actions = np.array([[0.5, 0.2], [-0.3, 0.4]])
-    push.render(actions, tmp_path / "p.png", goal=("cylinder1_rel", np.array([30.0, -20.0])))
+    render(push, actions, tmp_path / "p.png", goal=("cylinder1_rel", np.array([30.0, -20.0])))
     np.testing.assert_allclose(marked[-1], [push.world.robot + [30.0, -20.0]])
     arm = make_env("arm-pen-joysticks")
-    arm.render(np.zeros((1, arm.action_space.dim)), tmp_path / "a.png", goal=("drawing", np.array([0.1, 0.4, 0.2, 0.6])))
+    render(arm, np.zeros((1, arm.action_space.dim)), tmp_path / "a.png", goal=("drawing", np.array([0.1, 0.4, 0.2, 0.6])))
     np.testing.assert_allclose(marked[-1], [[0.1, 0.4], [0.2, 0.6]])
     sounds = make_env("arm-sounds")
-    sounds.render(np.zeros((1, sounds.action_space.dim)), tmp_path / "s.png", goal=("blue_sound", np.array([60.0, -12.0])))
+    render(sounds, np.zeros((1, sounds.action_space.dim)), tmp_path / "s.png", goal=("blue_sound", np.array([60.0, -12.0])))
     np.testing.assert_allclose(marked[-1], [sounds.placement_of("blue", [60.0, -12.0])])
     assert all((tmp_path / f).stat().st_size > 0 for f in ("p.png", "a.png", "s.png"))

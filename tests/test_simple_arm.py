@@ -8,6 +8,7 @@ from sgim.envs import make_env
 from sgim.envs.checker import check_env
 from sgim.envs.simple_arm import link_lengths
 from sgim.evaluation import evaluate, generate, load
+from sgim.report.episodes import render
 
 S3 = np.sqrt(3.0)
 P3 = np.pi / 3
@@ -127,5 +128,5 @@ def test_sagg_riac_learns_to_reach():
 
 
 def test_render_writes_a_png(arm, tmp_path):
-    path = arm.render(np.array([[0.2, 0.3, -0.4], [0.5, -0.5, 0.5]]), tmp_path / "a.png")
+    path = render(arm, np.array([[0.2, 0.3, -0.4], [0.5, -0.5, 0.5]]), tmp_path / "a.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -59,7 +59,7 @@ class TaughtRegisters(Registers):
         return self.demonstrate_procedure(space, rng)[1]
 
     def demonstrate_procedure(self, space, rng):
-        from sgim.procedures import Procedure
+        from sgim.spaces import Procedure
 
         if space != "t":
             raise ValueError(f"no procedure for {space!r}")

@@ -38,7 +38,7 @@ def run(
 ) -> None:
     """Run one experiment and write its folder (config, checkpoints, episodes, metrics, summary, plot)."""
     from .envs import UnknownNameError
-    from .experiments.checkpoint import CheckpointError
+    from .store.checkpoint import CheckpointError
     from .experiments.run import RunFolderError, run_experiment, validate
 
     try:
@@ -131,7 +131,7 @@ def results(
     import csv
     import json
 
-    from .experiments.results import aggregate, find_runs, format_table, records
+    from .store.results import aggregate, find_runs, format_table, records
 
     if format_ not in ("table", "json", "csv"):
         die(f"--format must be table, json or csv, got {format_!r}")
@@ -162,7 +162,7 @@ def report(
 ) -> None:
     """Write ROOT/report/index.html: learning curves, strategy/task/teacher choice, sequence lengths,
     hierarchy, and renderings of the learner's test solutions (one PNG beside the page per figure)."""
-    from .experiments.checkpoint import CheckpointError
+    from .store.checkpoint import CheckpointError
     from .report.page import build_report
 
     if goals < 1:
@@ -248,14 +248,16 @@ def render(
                 a = e.action_space.check_compound(a)
     except (UnknownNameError, ValueError) as err:
         die(str(err))
+    from .report.episodes import render as draw, write_sound
+
     if wav is not None:
         try:
-            e.render_sound(a, wav)
+            write_sound(e, a, wav)
         except NotImplementedError:
             die(f"environment {e.name!r} makes no sound: --wav needs one that does (arm-sounds)")
         except ValueError as err:
             die(str(err))
-    e.render(a, out, title=title, goal=marked)
+    draw(e, a, out, title=title, goal=marked)
     typer.echo(f"wrote {out}" + (f" and {wav}" if wav is not None else ""))
 
 
@@ -264,7 +266,7 @@ def _learner_means(run: Path, space: str, goal: str):
     checkpoint, exploiting its best means for ``goal`` in ``space``."""
     import numpy as np
 
-    from .experiments.checkpoint import CheckpointError, Checkpoints
+    from .store.checkpoint import CheckpointError, Checkpoints
 
     try:
         found = Checkpoints(run / "checkpoints").latest(lambda m: typer.echo(m, err=True))

@@ -29,43 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .competence import length_cost
-
-
-@dataclass(frozen=True)
-class Procedure:
-    """Subgoals ``goals[i]`` (raw coordinates) in the outcome spaces ``spaces[i]``."""
-
-    spaces: tuple[str, ...]
-    goals: tuple[np.ndarray, ...]
-
-    def __post_init__(self) -> None:
-        if len(self.spaces) != len(self.goals):
-            raise ValueError("a procedure needs one subgoal per space")
-        if len(self.spaces) < 2:
-            raise ValueError(f"a procedure has at least 2 subgoals, got {len(self.spaces)}")
-
-    def check(self, spaces: dict) -> "Procedure":
-        """Raise ValueError naming the first unknown space or misshapen subgoal."""
-        for name, goal in zip(self.spaces, self.goals):
-            if name not in spaces:
-                raise ValueError(f"procedure: unknown outcome space {name!r}; spaces: {', '.join(spaces)}")
-            if np.shape(goal) != (spaces[name].dim,):
-                raise ValueError(f"procedure: a subgoal of {name!r} has {spaces[name].dim} coordinates, got {np.shape(goal)}")
-        return self
-
-    def __len__(self) -> int:
-        return len(self.spaces)
-
-    def label(self) -> str:
-        """The spaces it uses, e.g. ``"pen,pen"`` (the key of the learned hierarchy)."""
-        return ",".join(self.spaces)
-
-
-def perturb_procedure(procedure: Procedure, spaces: dict, noise: float, rng: np.random.Generator) -> Procedure:
-    """The same spaces, each subgoal moved by N(0, noise^2) in normalised units and clipped to the box."""
-    goals = tuple(spaces[n].denormalise(np.clip(spaces[n].normalise(g) + rng.normal(0.0, noise, g.size), 0.0, 1.0))
-                  for n, g in zip(procedure.spaces, procedure.goals))
-    return Procedure(procedure.spaces, goals)
+from .spaces import Procedure
 
 
 @dataclass

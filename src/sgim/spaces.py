@@ -1,8 +1,11 @@
-"""Spaces: the primitive action space A and the outcome spaces Omega_i.
+"""Spaces: the primitive action space A, the outcome spaces Omega_i and points of the procedural space.
 
 A :class:`Box` is an axis-aligned box ``[low, high]`` of R^dim.  Outcomes are
 compared after normalisation to the unit box, ``u = (x - low) / (high - low)``,
 so that spaces of different units and sizes weigh alike (DESIGN.md section 4).
+
+A :class:`Procedure` (w_1, ..., w_L) is a point of the procedural space
+Omega_i1 x ... x Omega_iL (paper section 3.1): subgoals in named outcome spaces.
 """
 
 from __future__ import annotations
@@ -113,3 +116,40 @@ class ActionSpace(Box):
         if np.any(a < self.low - 1e-9) or np.any(a > self.high + 1e-9):
             raise ValueError(f"a compound action is outside the action bounds [{self.low.min()}, {self.high.max()}]")
         return np.clip(a, self.low, self.high)
+
+
+@dataclass(frozen=True)
+class Procedure:
+    """Subgoals ``goals[i]`` (raw coordinates) in the outcome spaces ``spaces[i]``."""
+
+    spaces: tuple[str, ...]
+    goals: tuple[np.ndarray, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.spaces) != len(self.goals):
+            raise ValueError("a procedure needs one subgoal per space")
+        if len(self.spaces) < 2:
+            raise ValueError(f"a procedure has at least 2 subgoals, got {len(self.spaces)}")
+
+    def check(self, spaces: dict) -> "Procedure":
+        """Raise ValueError naming the first unknown space or misshapen subgoal."""
+        for name, goal in zip(self.spaces, self.goals):
+            if name not in spaces:
+                raise ValueError(f"procedure: unknown outcome space {name!r}; spaces: {', '.join(spaces)}")
+            if np.shape(goal) != (spaces[name].dim,):
+                raise ValueError(f"procedure: a subgoal of {name!r} has {spaces[name].dim} coordinates, got {np.shape(goal)}")
+        return self
+
+    def __len__(self) -> int:
+        return len(self.spaces)
+
+    def label(self) -> str:
+        """The spaces it uses, e.g. ``"pen,pen"`` (the key of the learned hierarchy)."""
+        return ",".join(self.spaces)
+
+
+def perturb_procedure(procedure: Procedure, spaces: dict, noise: float, rng: np.random.Generator) -> Procedure:
+    """The same spaces, each subgoal moved by N(0, noise^2) in normalised units and clipped to the box."""
+    goals = tuple(spaces[n].denormalise(np.clip(spaces[n].normalise(g) + rng.normal(0.0, noise, g.size), 0.0, 1.0))
+                  for n, g in zip(procedure.spaces, procedure.goals))
+    return Procedure(procedure.spaces, goals)

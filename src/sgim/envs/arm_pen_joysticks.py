@@ -47,8 +47,6 @@ drawing <- (pen, pen); character <- (joystick1, joystick2).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
@@ -130,6 +128,8 @@ class ArmPenJoysticks(Environment):
         trace = {"hand": [], "arm": [], "held": [], "strokes": []} if record else {}
         for a in actions:
             self._primitive(a, trace)
+        if record:
+            trace.update(pen=self.pen.copy(), knobs=self.knobs.copy())
         outcomes = self._outcomes()
         changed = {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}
         return Observation(outcomes, changed, trace)
@@ -178,7 +178,7 @@ class ArmPenJoysticks(Environment):
 
     def demonstrate_procedure(self, space: str, rng: np.random.Generator):
         """drawing from a to b: (pen at a, pen at b); character at (x, y): (joystick 1 at (x, 0), joystick 2 at (0, y))."""
-        from ..procedures import Procedure
+        from ..spaces import Procedure
 
         if space == "drawing":
             actions = self.demonstrate("drawing", rng)
@@ -244,12 +244,3 @@ class ArmPenJoysticks(Environment):
             "joystick2": tilt[1].copy(),
             "character": np.array([tilt[0, 0], tilt[1, 1]]),
         }
-
-    # ---------------------------------------------------------------- rendering
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
-        from ..report.draw import render_arm_episode
-
-        self.reset()
-        obs = self.execute(actions, record=True)
-        return render_arm_episode(self, obs, Path(path), title, goal)
-

@@ -43,7 +43,7 @@ Sound model
     so pitch rises from left to right, each object on its own octave, and the
     far side of the board is loud.  Timing: a sound happens when the object is
     struck; sounds are ordered by strike time.  As a WAV
-    (:meth:`ArmSounds.render_sound`) every sound of the episode plays in that
+    (:meth:`ArmSounds.waveform`, written by ``sgim render --wav``) every sound of the episode plays in that
     order for ``note_duration`` (0.5 s), a harmonic tone of 440 * 2^((pitch -
     69) / 12) Hz and amplitude 10^(intensity / 20) (:mod:`sgim.envs.sound`).
 
@@ -66,14 +66,12 @@ primitives.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
 from .base import Environment, Observation, outcome_changed
 from .kinematics import PlanarArm, grab, segment_distances
-from .sound import db_to_amplitude, midi_to_hz, synthesise, write_wav
+from .sound import db_to_amplitude, midi_to_hz, synthesise
 
 _SPACES = ("hand", "blue", "green", "blue_sound", "green_sound", "tune")
 OBJECTS = ("blue", "green")
@@ -194,7 +192,7 @@ class ArmSounds(Environment):
         for a in actions:
             self._primitive(a, trace)
         if record:
-            trace["sounds"] = list(self.sounds)
+            trace.update(sounds=list(self.sounds), objects=self.objects.copy())
         return self._observation(trace)
 
     def observe(self) -> Observation:
@@ -222,20 +220,15 @@ class ArmSounds(Environment):
         x0, y0, x1, y1 = self.board
         return np.array([x0, y0]) + np.clip(u, 0, 1) * [x1 - x0, y1 - y0]
 
-    def notes(self) -> np.ndarray:
-        """The sounds made since reset, in strike order, as (frequency Hz, amplitude): (n, 2)."""
-        s = np.array([[m, i] for _, m, i, _ in self.sounds]).reshape(-1, 2)
-        return np.column_stack([midi_to_hz(s[:, 0]), db_to_amplitude(s[:, 1])])
-
-    def render_sound(self, actions: np.ndarray, path: str | Path, sample_rate: int = 22050) -> Path:
-        """Reset, execute ``actions`` and write every sound made, in order, ``note_duration`` s each, to a WAV."""
-        self.reset()
-        self.execute(actions)
-        notes = self.notes()
-        if not len(notes):
+    def waveform(self, obs: Observation, sample_rate: int = 22050) -> np.ndarray:
+        """The samples of every sound a recorded episode made (``obs.trace["sounds"]``), in order,
+        ``note_duration`` s each (:func:`sgim.envs.sound.synthesise`); ValueError when it made none."""
+        sounds = np.array([[m, i] for _, m, i, _ in obs.trace["sounds"]]).reshape(-1, 2)
+        if not len(sounds):
             raise ValueError("the episode made no sound (place an object on the board, then strike it "
                              "with a following primitive)")
-        return write_wav(path, synthesise(notes, sample_rate, self.note_duration), sample_rate)
+        notes = np.column_stack([midi_to_hz(sounds[:, 0]), db_to_amplitude(sounds[:, 1])])
+        return synthesise(notes, sample_rate, self.note_duration)
 
     # ------------------------------------------------------------ scripted solver
     def primitive_to(self, via, end) -> np.ndarray:
@@ -291,7 +284,7 @@ class ArmSounds(Environment):
     def demonstrate_procedure(self, space: str, rng: np.random.Generator):
         """blue_sound at w: (blue at p, hand at p), p the board place of w; green_sound likewise; tune:
         (blue_sound, green_sound).  Returns the procedure and the scripted actions realising it."""
-        from ..procedures import Procedure
+        from ..spaces import Procedure
 
         if space in ("blue_sound", "green_sound"):
             actions = self.demonstrate(space, rng)
@@ -351,15 +344,6 @@ class ArmSounds(Environment):
     def _observation(self, trace: dict) -> Observation:
         outcomes = self._outcomes()
         return Observation(outcomes, {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}, trace)
-
-    # ---------------------------------------------------------------- rendering
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
-        from ..report.draw import render_sounds_episode
-
-        self.reset()
-        obs = self.execute(actions, record=True)
-        return render_sounds_episode(self, obs, Path(path), title, goal)
-
 
 def _object(obj: str) -> int:
     try:

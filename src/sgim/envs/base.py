@@ -21,10 +21,9 @@ and implements
 * ``observe() -> Observation``: the outcomes of the current state without acting.
 * ``execute_many(actions) -> (outcomes, changed)``: ``reset`` and ``execute`` each of a list of
   compound actions, as columns (a batch, ``learner.batch``); the default loops.
-* ``render(actions, path, title, goal)``: reset, execute and draw the episode to a PNG (the
-  goal marked where the drawing can show it);
-  ``render_sound(actions, path)`` likewise to a WAV, for an environment that
-  makes sounds (the others raise ``NotImplementedError``).
+* ``record_episode(actions) -> Observation``: reset and execute with ``record=True``: the
+  observation's ``trace`` holds what happened (paths, grabs, strokes, sounds, bodies), which
+  :mod:`sgim.report.episodes` draws (an environment draws nothing).
 * ``get_state() / set_state(state)``: what a checkpoint needs to continue
   identically (JSON-able values and numpy arrays).
 
@@ -37,8 +36,6 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from pathlib import Path
-
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
@@ -124,14 +121,10 @@ class Environment(ABC):
         "demos": int, "cost": float}} (see :mod:`sgim.teachers`)."""
         return {}
 
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
-        """Reset, execute ``actions`` and draw the episode to the PNG ``path``; ``goal`` = (space, raw goal),
-        when given, is marked where the drawing can show it."""
-        raise NotImplementedError(f"{type(self).__name__} does not render")
-
-    def render_sound(self, actions: np.ndarray, path: str | Path) -> Path:
-        """Reset, execute ``actions`` and write the sounds the episode made to the WAV ``path``."""
-        raise NotImplementedError(f"{type(self).__name__} makes no sound")
+    def record_episode(self, actions: np.ndarray) -> Observation:
+        """``reset()`` then ``execute(actions, record=True)``: the episode with its trace (for drawing it)."""
+        self.reset()
+        return self.execute(actions, record=True)
 
     def get_state(self) -> dict:
         """Everything needed to continue identically after a checkpoint: JSON-able values and numpy arrays.

@@ -67,8 +67,6 @@ Ground truth hierarchy (documentation only; the learner is never told)
 from __future__ import annotations
 
 from dataclasses import fields
-from pathlib import Path
-
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
@@ -198,7 +196,7 @@ class MobilePush(Environment):
             self.world = self.physics.primitive(self.world, a, trace)
         obs = self.observe()
         if record:
-            obs.trace = {**trace, "commands": actions.copy(), "start": self.start.copy()}
+            obs.trace = {**trace, "commands": actions.copy(), "start": self.start.copy(), "end": self.world.copy()}
         return obs
 
     def observe(self) -> Observation:
@@ -276,15 +274,6 @@ class MobilePush(Environment):
         if space not in self.outcome_spaces:
             raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(self.outcome_spaces)}")
         return PushSolver(self).demonstrate(space, rng)
-
-    # ---------------------------------------------------------------- rendering
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
-        from ..report.draw import render_push_episode
-
-        self.reset()
-        obs = self.execute(actions, record=True)
-        return render_push_episode(self, obs, Path(path), title, goal)
-
 
 def _differs(value: np.ndarray, start: np.ndarray, tol: float) -> bool:
     return bool(np.max(np.abs(value - start)) > tol)

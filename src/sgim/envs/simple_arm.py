@@ -24,8 +24,6 @@ Outcome space ``hand`` (2-D, x in [-0.5, 1], y in [-1, 1])
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
@@ -132,26 +130,3 @@ class SimpleArm(Environment):
         if space != "hand":
             raise ValueError(f"unknown outcome space {space!r}; spaces: hand")
         return self.action_space.sample(rng, 1)
-
-    def render(self, actions: np.ndarray, path: str | Path, title: str = "", goal=None) -> Path:
-        """Reset, execute and draw every posture of ``actions`` and the observed hand."""
-        from ..report.draw import _pyplot, mark_goal, save_figure
-
-        self.reset()
-        obs = self.execute(actions, record=True)
-        plt = _pyplot()
-        fig, ax = plt.subplots(figsize=(5, 5))
-        postures = obs.trace["postures"]
-        for i, q in enumerate(postures):
-            pts = self.arm.points(q)
-            ax.plot(pts[:, 0], pts[:, 1], "-o", color="#333333", lw=3, ms=3, alpha=0.35 + 0.65 * (i + 1) / len(postures))
-        ax.plot(*obs.outcomes["hand"], "*", color="#ff7f00", ms=12, label="observed hand")
-        if goal is not None:
-            mark_goal(ax, [goal[1]])
-        space = self.outcome_spaces["hand"]
-        ax.set_xlim(space.low[0], space.high[0])
-        ax.set_ylim(space.low[1], space.high[1])
-        ax.set_aspect("equal")
-        ax.legend(loc="lower left", fontsize=8)
-        ax.set_title(title or f"{self.name}: {len(postures)} posture(s)", fontsize=10)
-        return save_figure(fig, Path(path))

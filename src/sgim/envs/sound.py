@@ -1,4 +1,4 @@
-"""Sound synthesis: notes to samples (numpy) and to a 16-bit PCM WAV file (standard library ``wave``).
+"""Sound synthesis: notes to samples (numpy); :func:`sgim.report.episodes.write_wav` writes them to a WAV.
 
 A note is ``(frequency f in Hz, amplitude A in (0, 1])``.  Each lasts
 ``note_duration`` seconds and the notes play one after the other.  A note is a
@@ -18,12 +18,7 @@ and ``db_to_amplitude(I) = 10 ** (I / 20)`` (dB relative to full scale).
 
 from __future__ import annotations
 
-import wave
-from pathlib import Path
-
 import numpy as np
-
-from ..experiments.files import atomic_path
 
 HARMONICS = (1.0, 0.5, 0.25, 0.125)
 ATTACK = 0.005
@@ -77,31 +72,3 @@ def synthesise(notes, sample_rate: int = 22050, note_duration: float = 0.5,
     tone = np.einsum("nk,nks->ns", wk, np.sin(2 * np.pi * (k[None, :, None] * freq[:, None, None]) * t))
     tone *= (amp / wk.sum(axis=1))[:, None] * envelope
     return tone.reshape(-1)
-
-
-def write_wav(path: str | Path, samples: np.ndarray, sample_rate: int = 22050) -> Path:
-    """Write mono ``samples`` in [-1, 1] as a 16-bit PCM WAV (atomically): round(32767 * clip(x, -1, 1))."""
-    x = np.asarray(samples, dtype=float).reshape(-1)
-    if not np.all(np.isfinite(x)):
-        raise ValueError("samples must be finite")
-    if isinstance(sample_rate, bool) or int(sample_rate) != sample_rate or sample_rate < 1000:
-        raise ValueError(f"sample_rate must be an integer >= 1000, got {sample_rate!r}")
-    pcm = np.round(np.clip(x, -1.0, 1.0) * 32767).astype("<i2")
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with wave.open(str(tmp), "wb") as f:
-            f.setnchannels(1)
-            f.setsampwidth(2)
-            f.setframerate(int(sample_rate))
-            f.writeframes(pcm.tobytes())
-    return path
-
-
-def read_wav(path: str | Path) -> tuple[np.ndarray, int]:
-    """Inverse of :func:`write_wav` for mono 16-bit files: (samples in [-1, 1], sample rate)."""
-    with wave.open(str(path), "rb") as f:
-        if f.getnchannels() != 1 or f.getsampwidth() != 2:
-            raise ValueError(f"{path}: expected a mono 16-bit PCM WAV")
-        rate = f.getframerate()
-        data = np.frombuffer(f.readframes(f.getnframes()), dtype="<i2")
-    return data.astype(float) / 32767, rate

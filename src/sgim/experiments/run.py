@@ -2,7 +2,7 @@
 
     OUT/config.toml          the fully resolved configuration: [run], [overrides] (what was --set), [parameters]
     OUT/checkpoints/         ckpt-<episode>.npz: the whole state every checkpoint_every episodes and at the
-                             end, the last two kept (see :mod:`sgim.experiments.checkpoint`)
+                             end, the last two kept (see :mod:`sgim.store.checkpoint`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
                              reached (outcome in the goal's space, null if none), n_primitives,
                              competence, procedure (subgoal spaces) and subgoals (null if none)
@@ -45,8 +45,8 @@ from ..envs import env_class
 from ..evaluation import evaluate, load
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
-from .checkpoint import CheckpointError, Checkpoints
-from .files import atomic_path, write_json, write_text
+from ..store.checkpoint import CheckpointError, Checkpoints
+from ..files import atomic_path, write_json, write_text
 
 TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
 """The summary.json keys that differ between a run and the same run resumed."""
@@ -272,7 +272,7 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
     if uses_procedures:
         hierarchy_graph(summary["hierarchy"], list(learner.env.outcome_spaces), out / "hierarchy.png", title=title)
     if getattr(learner, "models", None) is not None:
-        from ..chime.figures import hierarchy_figure, timeline_figure
+        from ..report.chime import hierarchy_figure, timeline_figure
 
         hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title=title)
         timeline_figure(learner.models, run_table["episodes"], out / "chime_timeline.png", title=title)

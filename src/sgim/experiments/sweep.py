@@ -47,7 +47,7 @@ from typing import Any, Callable
 from ..algorithms import algorithm, resolve_config
 from ..config import ConfigError
 from ..envs import UnknownNameError, env_class
-from .results import variant_label
+from ..store.results import variant_label
 from .run import RunFolderError, check_same_run, is_finished, run_experiment, validate
 
 KEYS = ("envs", "algorithms", "seeds", "episodes", "eval_every", "checkpoint_every", "out", "set")

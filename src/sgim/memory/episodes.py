@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..competence import length_cost
-from ..procedures import Procedure
+from ..spaces import Procedure
 from ..spaces import OutcomeSpace
 from .index import NNIndex
 

@@ -11,7 +11,7 @@ saved beside it as a PNG.  Per environment:
 * CHIME's discovered models and their timeline (the first seed's figures, when a run has them);
 * the learner's test solutions: for a few test goals per space, the learner
   restored from its final checkpoint gives its compound action
-  (``learner.exploit``) and the environment renders it (``env.render``).
+  (``learner.exploit``) and :mod:`sgim.report.episodes` draws the episode.
 
 An algorithm keeps one colour in every figure.  The folder ROOT/report is
 the report's own: it is rewritten each time.
@@ -29,9 +29,9 @@ from typing import Callable
 import numpy as np
 import pyarrow.parquet as pq
 
-from ..experiments.files import atomic_path, write_text
-from ..experiments.results import RunInfo, aggregate, find_runs, format_table
-from . import figures
+from ..files import atomic_path, write_text
+from ..store.results import RunInfo, aggregate, find_runs, format_table
+from . import episodes, figures
 
 WINDOWS = 20
 NO_TASK = "(no task)"
@@ -140,7 +140,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
     """(label, seed, space, png path, caption) for each rendered test solution."""
     from ..competence import normalised_distance
     from ..evaluation import load
-    from ..experiments.checkpoint import CheckpointError, Checkpoints
+    from ..store.checkpoint import CheckpointError, Checkpoints
 
     shots = []
     first: dict[str, RunInfo] = {}
@@ -176,7 +176,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
                            f"{len(goal)} primitive(s), error {d:.3f}")
                 title = (f"{label}, seed {run.seed}, after {learner.episode} episodes\n"
                          f"test goal {j} of {space}: error {d:.3f} with {len(goal)} primitive(s)")
-                env.render(goal, out / name, title=title, goal=(space, g[j]))
+                episodes.render(env, goal, out / name, title=title, goal=(space, g[j]))
                 shots.append((label, run.seed, space, out / name, caption))
     return shots
 

@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..procedures import Procedure
+from ..spaces import Procedure
 
 
 @dataclass

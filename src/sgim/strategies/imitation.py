@@ -14,7 +14,7 @@ teacher's, so the interest map weighs progress against the price of asking.
 
 from __future__ import annotations
 
-from ..procedures import perturb_procedure
+from ..spaces import perturb_procedure
 from .action_exploration import perturb
 from .base import Attempt, Strategy
 from .procedure_babbling import run_procedure

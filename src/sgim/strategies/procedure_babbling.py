@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..competence import competence
-from ..procedures import Procedure, perturb_procedure
+from ..spaces import Procedure, perturb_procedure
 from .base import Attempt, Strategy
 from .random_action import random_compound
 

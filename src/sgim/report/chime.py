@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..report.draw import _pyplot, save_figure
-from .models import ACTIONS, START
+from .draw import _pyplot, save_figure
+from ..chime.models import ACTIONS, START
 
 _EVENTS = {"discovered": ("o", "#2ca02c"), "refined": ("D", "#1f77b4"), "controllable": ("*", "#ff7f0e"),
            "dropped": ("X", "#d62728")}

@@ -69,7 +69,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .files import atomic_path
+from ..files import atomic_path
 
 FORMAT = "sgim-checkpoint"
 VERSION = 1
@@ -343,7 +343,7 @@ class _Encoder:
             attrs.update((n, v) for n, v in getattr(x, "__dict__", {}).items() if n not in skip)
             return {"$obj": _qualname(t), "attrs": {n: self.enc(v, f"{path}/{n}") for n, v in attrs.items()}}
         raise CheckpointError(f"cannot checkpoint {path}: a {t.__module__}.{t.__qualname__} is not structural "
-                              "(give it a hook in sgim.experiments.checkpoint or _checkpoint_transient)")
+                              "(give it a hook in sgim.store.checkpoint or _checkpoint_transient)")
 
     def members(self) -> dict[str, np.ndarray]:
         out = {f"__pool__/{self.pool_index[dt]}": np.concatenate(parts) for dt, parts in self.pools.items()}
