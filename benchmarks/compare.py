@@ -4,44 +4,26 @@
         --name impb_setup1 [--episodes 25000 --seeds 5 --jobs 2]
 
 (``impb_setup1.py``, ``sgimpb_setup1.py`` and ``setup2.py`` are presets of it.)
-Runs every (algorithm, seed) as a run folder under benchmarks/runs/<env>/
-(kept between invocations and shared by the presets of one environment:
-finished runs are reused, delete the folder to start over), in parallel
-processes, then writes benchmarks/results/<name>.md and its figures: final
-test error per space (mean +- sem over seeds), one-sided Mann-Whitney U tests
-(the last algorithm lower than each other one), its test sequence length,
-procedure and strategy shares, teacher shares and the learned hierarchy.
+The runs are a sweep (:mod:`sgim.experiments.sweep`, file benchmarks/runs/<name>.toml) whose run
+folders are benchmarks/runs/<env>/<algorithm>/seed-<n>: kept between invocations and shared by the
+presets of one environment (finished runs are reused, unfinished ones resumed; delete a folder to
+start it over).  Then it writes benchmarks/results/<name>.md and its figures from the finished runs
+(:mod:`sgim.store.results`): final test error per space (mean +- sem over seeds), one-sided
+Mann-Whitney U tests, and for IM-PB and SGIM-PB what the learner did (see ``report.py``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-
-import numpy as np
 
 HERE = Path(__file__).resolve().parent
 
 
-def one_run(args: tuple[str, str, int, int, int, str]) -> str:
-    env, algo, seed, episodes, eval_every, root = args
-    from sgim import run_experiment
-
-    from report import run_folder
-
-    out = run_folder(root, algo, seed, "summary.json")
-    if out is None:
-        return str(Path(root) / algo / f"seed-{seed}")
-    run_experiment(env, algo, episodes, out, seed=seed, eval_every=eval_every)
-    return str(out)
-
-
 def main(env: str = "arm-pen-joysticks", algorithms: str = "random,sagg-riac,im-pb", name: str = "impb_setup1",
-         script: str = "benchmarks/compare.py") -> None:
+         script: str = "benchmarks/compare.py", complex_tasks: tuple[str, ...] = (), simple: str = "hand") -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default=env)
     parser.add_argument("--algorithms", default=algorithms)
@@ -50,18 +32,27 @@ def main(env: str = "arm-pen-joysticks", algorithms: str = "random,sagg-riac,im-
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--eval-every", type=int, default=1000)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--report-only", action="store_true", help="write the results file from finished runs")
     a = parser.parse_args()
+    from sgim.config import to_toml
+    from sgim.experiments.sweep import load_sweep, run_sweep
+
     algos = a.algorithms.split(",")
-    root = HERE / "runs" / a.env
-    jobs = [(a.env, algo, s, a.episodes, a.eval_every, str(root)) for s in range(a.seeds) for algo in algos]
-    with ProcessPoolExecutor(max_workers=a.jobs) as pool:
-        for out in pool.map(one_run, jobs):
-            print("done", out, flush=True)
+    runs = HERE / "runs"
+    runs.mkdir(exist_ok=True)
+    sweep_file = runs / f"{a.name}.toml"
+    sweep_file.write_text(to_toml({"sweep": {"envs": [a.env], "algorithms": algos, "seeds": list(range(a.seeds)),
+                                             "episodes": a.episodes, "eval_every": a.eval_every, "out": "."}}))
+    if not a.report_only:
+        outcome = run_sweep(load_sweep(sweep_file), jobs=a.jobs)
+        if outcome.failed:
+            sys.exit(f"{len(outcome.failed)} runs failed: {', '.join(outcome.failed)}")
     sys.path.insert(0, str(HERE))
     from report import machine, write_report
 
     command = f"python {script} " + " ".join(sys.argv[1:])
-    write_report(root, algos, HERE / "results", a.name, command.strip(), machine(), focus=algos[-1])
+    write_report(runs / a.env, algos, HERE / "results", a.name, command.strip(), machine(),
+                 complex_tasks=complex_tasks, simple=simple)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ import shutil
 import numpy as np
 import pytest
 
-from sgim import evaluate, load_test_goals, make_learner
+from sgim import batch, evaluate, load_test_goals, make_learner
 from sgim.config import ConfigError
 from sgim.envs import make_env
 from sgim.store import checkpoint as ck
@@ -18,6 +18,8 @@ from sgim.spaces import Procedure
 from test_checkpoint import assert_same_learner, assert_same_run
 
 TREE = {"explore.noise": 0.1, "explore.random_rate": 0.0, "explore.neighbours": 1}
+FEW = {f"teacher.{n}.demos": 20 for n in ("hand_teacher", "pen_teacher", "joystick_teacher", "drawing_teacher",
+                                          "character_teacher")}
 
 
 def test_chunks_do_not_change_a_batched_run():
@@ -34,10 +36,16 @@ def test_chunks_do_not_change_a_batched_run():
     assert not np.array_equal(whole.memory.actions[:100], other.memory.actions[:100])
 
 
-def test_batch_of_one_is_the_sequential_loop():
-    a = make_learner("sgim-pb", "arm-pen-joysticks", seed=1).run(120)
-    b = make_learner("sgim-pb", "arm-pen-joysticks", seed=1, overrides={"learner.batch": 1}).run(120)
-    assert_same_learner(a, b)
+def test_plan_and_learn_of_one_episode_are_step():
+    """batch.plan / batch.learn at B = 1 give the bits of Learner.step, episode after episode (the default
+    learner.batch is 1, so step is the sequential loop)."""
+    stepped = make_learner("sgim-pb", "arm-pen-joysticks", seed=1, overrides=FEW)
+    planned = make_learner("sgim-pb", "arm-pen-joysticks", seed=1, overrides=FEW)
+    for _ in range(120):
+        stepped.step()
+        batch.learn(planned, batch.plan(planned, 1), 1)
+    assert_same_learner(stepped, planned)
+    assert (stepped.memory.procedure_spaces[:120, 0] >= 0).any() and (stepped.memory.teacher[:120] >= 0).any()
 
 
 def test_within_a_batch_the_map_and_memory_stand_still():
@@ -166,7 +174,7 @@ def test_memory_add_many_is_m_adds(every_goal):
                         teacher=teacher, procedure=procs)
     assert list(ids) == list(range(m)) and many.n == one.n == m
     for col in ("actions", "n_primitives", "strategy", "teacher", "task", "goal", "competence",
-                "procedure_spaces", "procedure_goals"):
+                "procedure_spaces", "procedure_goals", "subgoal_means"):
         assert np.array_equal(getattr(one, col)[:m], getattr(many, col)[:m], equal_nan=True), col
     for k in names:
         assert np.array_equal(one.outcomes[k][:m], many.outcomes[k][:m])
@@ -210,23 +218,27 @@ def test_nearest_of_many_rows_is_the_stable_merge():
 
 
 def test_select_many_draws_like_select():
-    """Modes in the proportions p, interest-chosen goals inside leaves of positive interest, and random
-    choices only while no leaf has any."""
+    """select_many(n) draws what n calls of select draw from the map as it stands: modes in the proportions
+    p, interest-chosen goals inside leaves of positive interest, random choices while no leaf has any."""
     imap = InterestMap({"s": 1.0}, np.random.default_rng(0), split_threshold=20)
     imap.add_task("t", 2, ["s"])
-    first = imap.select_many(50)
-    assert {c.mode for c in first} == {"random"}
+    assert {c.mode for c in imap.select_many(50)} == {"random"}
     rng = np.random.default_rng(1)
-    for i in range(400):   # competence rising in x < 0.5 only: interest there
+    for i in range(400):   # progress in x < 0.5 only: interest there
         g = rng.random(2)
-        imap.update("s", "t", g, float(g[0] < 0.5) * i / 400 + 0.1 * rng.random())
+        imap.update("s", "t", g, 0.5, 0.05 * float(g[0] < 0.5) * rng.random())
+    state = imap.rng.bit_generator.state
     choices = imap.select_many(4000)
+    imap.rng.bit_generator.state = state
+    one_by_one = [imap.select() for _ in range(4000)]
+    assert all(a.mode == b.mode and a.task == b.task and np.array_equal(a.goal, b.goal)
+               for a, b in zip(choices, one_by_one))
     modes = [c.mode for c in choices]
     for mode, p in zip(InterestMap.MODES, imap.p):
         assert abs(modes.count(mode) / 4000 - p) < 4 * np.sqrt(p * (1 - p) / 4000), mode
-    leaves = imap.leaves[("t", "s")]
+    root = imap.tasks["t"].root
     for c in choices:
         assert c.goal.shape == (2,) and ((0 <= c.goal) & (c.goal <= 1)).all()
         if c.mode == "interest":
-            leaf = imap.trees[("t", "s")].leaf_for(c.goal)
-            assert leaf in leaves and leaf.interest > 0
+            leaf = root.leaf_for(c.goal)
+            assert leaf in imap.tasks["t"].leaves and leaf.interest[0] > 0

@@ -134,10 +134,12 @@ def test_shared_references_stay_shared(saved):
     learner = ck.load(saved)[0]["learner"]
     assert learner.interest.rng is learner.rng_select
     assert learner._goalless == [] and next(iter(learner.strategies.values())) is not None
-    assert max(len(leaves) for leaves in learner.interest.leaves.values()) > 1
-    for key, leaves in learner.interest.leaves.items():
-        for leaf in leaves:
-            assert learner.interest.trees[key].leaf_for(leaf.lo + 1e-9) is leaf
+    assert max(len(part.leaves) for part in learner.interest.tasks.values()) > 1
+    weights = learner.interest.weights
+    for task, part in learner.interest.tasks.items():
+        for leaf in part.leaves:
+            assert part.root.leaf_for(leaf.lo + 1e-9) is leaf
+            assert weights.owner[leaf.slot] == (task, leaf, 0)
     # an index rebuilt its cKDTree over the same points
     idx = learner.memory.index["hand"]
     assert idx.tree is not None and idx.tree.n == idx.n_tree
@@ -148,7 +150,7 @@ def test_every_structural_kind_round_trips():
     rng = np.random.Generator(np.random.MT19937(3))
     ro = np.arange(4.0)
     ro.flags.writeable = False
-    region = Region(np.zeros(2), np.ones(2))
+    region = Region(np.zeros(2), np.ones(2), 1)
     root = {
         "tuple_keys": {("a", "b"): 1, ("c", "d"): [lst, lst]},
         "floats": [float("nan"), float("inf"), -0.0, 1e-300, 0.1],
@@ -335,3 +337,18 @@ def test_resume_refusals(reference, tmp_path):
     assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "checkpoint format version 2" in r.stderr and "refusing to resume" in r.stderr
     assert not (out / "summary.json").exists()
+
+
+def test_a_checkpoint_of_an_older_layout_is_refused_in_one_line():
+    """A learner saved before the interest map became one partition per task (no ``state_version``; regions
+    with ``goals``) is refused with one CheckpointError line, not restored half-way."""
+    tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
+    del tree["attrs"]["state_version"]
+    with pytest.raises(ck.CheckpointError, match="state layout 1, this sgim reads layout 2") as e:
+        ck.decode(tree, arrays)
+    assert "\n" not in str(e.value)
+    tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
+    text = json.dumps(tree).replace('"samples":', '"goals":', 1)
+    with pytest.raises(ck.CheckpointError, match="has no attribute 'goals' in this sgim") as e:
+        ck.decode(json.loads(text), arrays)
+    assert "\n" not in str(e.value)

@@ -72,7 +72,7 @@ def test_planning_chains_steps_to_a_goal_two_primitives_away(chain):
     context = env.reset(seed=5)
     goal = np.clip(env.a + np.array([0.17, -0.17]), 0, 1)
     actions, obs = learner.exploit_means("a", goal[None])[0].run(env, context)
-    assert len(actions) == 2
+    assert 2 <= len(actions) <= 3     # two steps at least (one moves 0.1 per axis); a short correction allowed
     assert float(normalised_distance(env.outcome_spaces["a"], goal, obs.outcomes["a"])) < 0.02
 
 

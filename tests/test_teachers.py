@@ -17,11 +17,13 @@ FEW = {f"teacher.{n}.demos": 20 for n in ("hand_teacher", "pen_teacher", "joysti
 def test_teacher_answers_with_its_nearest_demonstration():
     outcomes = {"a": np.array([[0.1], [0.5], [0.9]])}
     demos = {"a": [np.array([[0.1, 0.1]]), np.array([[0.5, 0.5]]), np.array([[0.9, 0.9]])]}
-    t = Teacher("x", "action", 5.0, ("a",), outcomes, demos)
+    t = Teacher("x", ("action",), 5.0, ("a",), outcomes, demos)
     np.testing.assert_array_equal(t.answer("a", np.array([0.62])), [[0.5, 0.5]])
     np.testing.assert_array_equal(t.answer("a", np.array([0.97])), [[0.9, 0.9]])
     with pytest.raises(ValueError, match="not expert in 'b'"):
         t.answer("b", np.array([0.5]))
+    with pytest.raises(ValueError, match="answers with action, not 'procedure'"):
+        t.answer("a", np.array([0.5]), "procedure")
 
 
 def test_demonstrations_reach_their_outcomes():
@@ -32,13 +34,11 @@ def test_demonstrations_reach_their_outcomes():
             continue
         for space in s.teacher.spaces:
             outcome = s.teacher.outcomes[space][3]
-            demo = s.teacher.demos[space][3]
-            if isinstance(s, MimicAction):
-                env.reset()
-                reached = env.execute(demo).outcomes[space]
-                np.testing.assert_allclose(env.outcome_spaces[space].normalise(reached), outcome)
-            else:
-                assert isinstance(s, EmulateProcedure) and set(demo.spaces) <= set(env.outcome_spaces)
+            env.reset()
+            reached = env.execute(s.teacher.demos[space][3]).outcomes[space]
+            np.testing.assert_allclose(env.outcome_spaces[space].normalise(reached), outcome)
+            if isinstance(s, EmulateProcedure):
+                assert set(s.teacher.procedures[space][3].spaces) <= set(env.outcome_spaces)
 
 
 def test_noise_is_applied_and_bounded():
@@ -96,7 +96,9 @@ def test_sgim_pb_is_deterministic():
     ("teacher.pen_teacher.spaces", ["pen", "ink"], "teacher.pen_teacher.spaces: unknown outcome space 'ink'"),
     ("teacher.pen_teacher.demos", 0, "teacher.pen_teacher.demos must be >= 1"),
     ("teacher.pen_teacher.cost", -1.0, "teacher.pen_teacher.cost must be > 0"),
-    ("teacher.pen_teacher.kind", "dance", "teacher.pen_teacher.kind must be one of action, procedure"),
+    ("teacher.pen_teacher.kinds", ["dance"], "teacher.pen_teacher.kinds must be a non-empty list of action, procedure"),
+    ("teacher.pen_teacher.kinds", [], "teacher.pen_teacher.kinds must be a non-empty list"),
+    ("teacher.pen_teacher.kinds", ["action", "procedure"], "arm-pen-joysticks cannot demonstrate a procedure for 'pen'"),
 ])
 def test_bad_teacher_declarations(key, value, message):
     with pytest.raises(ConfigError, match=message):
@@ -119,3 +121,18 @@ def test_setup2_procedure_demonstrations_name_their_subgoals():
     assert procedure.spaces == ("green", "hand")
     np.testing.assert_allclose(reached["green_sound"], env.sound_at("green", procedure.goals[0]), atol=1e-9)
     assert set(env.default_teachers()) == {"hand_teacher", "object_teacher", "sound_teacher", "tune_teacher"}
+
+
+def test_what_to_imitate_is_a_choice_per_teacher_and_kind():
+    """A teacher of a space the environment decomposes answers with actions and with procedures: SGIM-PB has
+    a mimic and an emulate strategy for it, and teacher_share counts each (teacher, kind)."""
+    learner = make_learner("sgim-pb", "arm-pen-joysticks", seed=2, overrides=FEW).run(600)
+    names = set(learner.strategies)
+    assert {"mimic_action:drawing_teacher", "emulate_procedure:drawing_teacher", "mimic_action:hand_teacher"} <= names
+    assert "emulate_procedure:hand_teacher" not in names
+    shares = teacher_share(learner.memory)
+    kinds = {k for per in shares.values() for k in per}
+    assert {"drawing_teacher:mimic_action", "drawing_teacher:emulate_procedure"} & kinds
+    assert all(k == "none" or k.split(":")[1] in ("mimic_action", "emulate_procedure") for k in kinds)
+    for task, per in shares.items():
+        assert sum(per.values()) == pytest.approx(1.0)

@@ -67,8 +67,8 @@ class TaughtRegisters(Registers):
         return Procedure(("a", "b"), (np.array([u]), np.array([v]))), np.array([[0.25, u], [0.75, v]])
 
     def default_teachers(self):
-        return {"registers": {"spaces": ["a", "b"], "kind": "action", "demos": 40, "cost": 5.0},
-                "composer": {"spaces": ["t"], "kind": "procedure", "demos": 40, "cost": 5.0}}
+        return {"registers": {"spaces": ["a", "b"], "kinds": ["action"], "demos": 40, "cost": 5.0},
+                "composer": {"spaces": ["t"], "kinds": ["procedure"], "demos": 40, "cost": 5.0}}
 
 
 class Chain(Environment):

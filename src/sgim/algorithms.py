@@ -9,10 +9,10 @@ name       strategies                                          task set     comp
 =========  ==================================================  ===========  ==================
 random     random compound actions                             none         1..max_primitives
 sagg-riac  goal-directed action exploration, interest regions  static       one primitive
-sgim-acts  SAGG-RIAC + mimicry of each action teacher          static       one primitive
+sgim-acts  SAGG-RIAC + mimicry of each teacher's actions        static       one primitive
 im-pb      action exploration, procedure babbling              static       procedures
 sgim-pb    IM-PB + mimic an action / emulate a procedure,      static       procedures
-           per teacher
+           per teacher and kind it offers
 chime      action-space exploration, outcome-space             dynamic      planning
            exploration (sgim.chime)                            (emerging)
 =========  ==================================================  ===========  ==================
@@ -88,10 +88,10 @@ def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
 
 def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
     social: list[Strategy] = []
-    for t in _teachers(c, env, seed, ("action", "procedure")):
-        if t.kind == "action":
+    for t in _teachers(c, env, seed, ("action", "procedure")):   # what to imitate: one strategy per kind
+        if "action" in t.kinds:
             social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
-        else:
+        if "procedure" in t.kinds:
             social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
     return _im_pb(c, env, seed) + social
 

@@ -1,23 +1,95 @@
-"""The learned task hierarchy H.
+"""The task hierarchy H (paper section 3.1): which outcome spaces the procedures of each task use.
 
-H is a directed graph from each task to the outcome spaces its procedures
-use (paper section 3.1).  Every task may use every pair of other spaces at
-first (dense graph); exploration keeps the decompositions that work.  H is
-read off what the learner does in the test phase ("the robot uses the
-correct task decomposition"): for task T and its goals w_1..w_m,
+H is a directed graph from each task to the subgoal spaces of its procedures,
+"initialised as a densely connected graph, and the exploration prunes the
+connexions".  It is learned while exploring (:class:`Hierarchy`, Alg. 1
+line 5) and read off the test phase (:func:`learned_hierarchy`).
 
-    H[T][(spaceA, spaceB)] = share of the w_i whose best means comes from a
-                             procedure (spaceA, spaceB)
+Learned H.  For task T and each ordered tuple of subgoal spaces P = (A, B)
+among T's others, the competences c in [0, 1] of T's procedure episodes with
+those spaces (c = comp(w_g) of T's goal, whatever the strategy: procedure
+babbling or emulation) give a Beta posterior on how well P serves T:
 
-(re-resolved, or the procedure whose execution recorded the chosen compound
-action); the rest of T's goals are reached by plain actions.
+    Beta(1 + sum c, 1 + sum (1 - c))           (uniform before any episode: H is dense)
+
+Procedure babbling draws the spaces of a new procedure for T by Thompson
+sampling (one draw from each posterior, the largest wins), so P is tried with
+the probability that it is the best decomposition of T given the episodes so
+far; a decomposition that keeps failing is tried less and less (pruned).
+``H[T][P]`` reported is that probability (:meth:`Hierarchy.shares`).
+
+Test-phase H.  For task T and its goals w_1..w_m,
+
+    H[T][P] = share of the w_i whose best means is credited to a procedure of spaces P
+
+(re-resolved, or the node of the recorded episode's procedure tree that decomposes T,
+:meth:`sgim.memory.Memory.credit`); the rest of T's goals are reached by plain actions.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections import Counter
 
 import numpy as np
+
+
+class Hierarchy:
+    """H learned while exploring: per task a Beta posterior per tuple of subgoal spaces (see the module
+    docstring)."""
+
+    def __init__(self, length: int) -> None:
+        self.length = int(length)
+        self.candidates: dict[tuple[str, tuple[str, ...]], list[tuple[str, ...]]] = {}
+        self.index: dict[tuple[str, tuple[str, ...]], dict[tuple[str, ...], int]] = {}
+        self.counts: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}   # (task, others) -> (n, 2): sum c, sum 1 - c
+
+    def _key(self, task: str, others: list[str]) -> tuple[str, tuple[str, ...]]:
+        key = (task, tuple(others))
+        if key not in self.counts:
+            cands = list(itertools.product(others, repeat=self.length))
+            self.candidates[key] = cands
+            self.index[key] = {c: i for i, c in enumerate(cands)}
+            self.counts[key] = np.zeros((len(cands), 2))
+        return key
+
+    def update(self, task: str, others: list[str], spaces: tuple[str, ...], competence: float) -> None:
+        """A procedure of ``spaces`` reached ``competence`` on a goal of ``task``."""
+        key = self._key(task, others)
+        i = self.index[key].get(tuple(spaces))
+        if i is not None:
+            row = self.counts[key][i]
+            row[0] += competence
+            row[1] += 1.0 - competence
+
+    def draw(self, task: str, others: list[str], rng: np.random.Generator) -> tuple[str, ...]:
+        """The subgoal spaces of a new procedure for ``task``, by Thompson sampling."""
+        key = self._key(task, others)
+        c = self.counts[key]
+        return self.candidates[key][int(np.argmax(rng.beta(1.0 + c[:, 0], 1.0 + c[:, 1])))]
+
+    def shares(self, task: str, others: list[str], draws: int = 2000) -> dict[str, float]:
+        """{"A,B": probability that (A, B) is the best decomposition of ``task``}, estimated from ``draws``
+        Thompson draws of a fixed generator (the learner's are untouched), largest first."""
+        key = self._key(task, others)
+        c = self.counts[key]
+        samples = np.random.default_rng(0).beta(1.0 + c[:, 0], 1.0 + c[:, 1], size=(draws, len(c)))
+        wins = np.bincount(samples.argmax(axis=1), minlength=len(c)) / draws
+        order = np.argsort(-wins, kind="stable")
+        return {",".join(self.candidates[key][i]): float(wins[i]) for i in order if wins[i] > 0}
+
+    def table(self, tasks: list[str], min_share: float = 0.01) -> dict[str, dict[str, float]]:
+        """{task: :meth:`shares` of at least ``min_share``} for the tasks that have had procedure episodes."""
+        out = {}
+        for task in tasks:
+            others = [t for t in tasks if t != task]
+            if (task, tuple(others)) in self.counts and self.tried(task, others):
+                out[task] = {k: round(v, 4) for k, v in self.shares(task, others).items() if v >= min_share}
+        return out
+
+    def tried(self, task: str, others: list[str]) -> int:
+        """How many procedure episodes of ``task`` fed H."""
+        return int(round(self.counts[self._key(task, others)].sum()))
 
 
 def procedure_pairs(means: list) -> dict[str, float]:
@@ -27,6 +99,7 @@ def procedure_pairs(means: list) -> dict[str, float]:
 
 
 def learned_hierarchy(learner, goals: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
-    """H over the given goals per task (see the module docstring); tasks solved without procedures are omitted."""
+    """The test-phase H over the given goals per task (see the module docstring); tasks solved without
+    procedures are omitted."""
     out = {task: procedure_pairs(learner.exploit_means(task, g)) for task, g in goals.items()}
     return {k: v for k, v in out.items() if v}

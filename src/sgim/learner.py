@@ -2,30 +2,40 @@
 
     loop
       sigma, T, w_g <- select strategy, task and goal      (interest map R)
-      a             <- sigma.attempt(w_g)                   (compound action, maybe via a procedure)
+      a             <- sigma.attempt(w_g)                   (compound action, maybe via a procedure drawn from H)
       w             <- environment.execute(a)               (every outcome space)
-      comp(w_g)     <- competence(d(w_g, w_T))
-      D             <- D + episode                          (memory, NN inverse models)
-      R             <- update(sigma, T, w_g, comp(w_g))     (progress, splits)
+      comp(w_g), comp(w_r) <- competence at the goal and at every outcome reached
+      D, H          <- D + episode, H + comp(w_g)           (memory and its NN inverse models; procedure trees)
+      R             <- update(sigma, w_g and every w_r)     (progress, splits)
 
 Algorithms differ only by the strategies and task set they configure
-(:mod:`sgim.algorithms`).  Three optional hooks serve dynamic task sets
-(CHIME, :mod:`sgim.chime`), each a no-op for the static algorithms:
+(:mod:`sgim.algorithms`).  Line 4 (:mod:`sgim.interest.interest_map`): the
+competence comp(w_g) = exp(-d(w_g, w_T) / kappa), and at the goal and at the
+outcome w_r reached in every other task's space that changed, the rise of
+the learner's competence there (the progress sample of the interest map),
+measured against the memory as it stood before the episode.  Line 5: the
+memory records the episode with its procedure tree; the learned hierarchy H
+(:class:`sgim.hierarchy.Hierarchy`) the goal's competence per procedure
+spaces; the task set (:class:`TaskSet`) updates itself.
+
+The task set is static (every outcome space; the test phase replays the
+memory's best means) or dynamic (CHIME's models, :mod:`sgim.chime`); both
+implement :class:`TaskSet`.  Two more hooks serve CHIME, each a no-op for
+the static algorithms:
 
 * closed-loop execution: an :class:`~sgim.strategies.Attempt` with ``run`` is
   executed by ``run(env, context)`` after the reset (step by step, observing
   between primitives) and returns the compound action it executed and the final
   observation; the episode is recorded as one episode all the same;
-* ``models`` (Alg. 1 line 5, "update M_T, L_T, H"): an object whose
-  ``update(learner, episode)`` runs after each episode and may add tasks with
-  :meth:`Learner.add_task`; it answers ``exploit_means`` / ``exploit``;
 * a goal-less strategy with ``own_interest`` is chosen by the interest map
   like the others: the map holds a one-dimensional pseudo-task named after the
-  strategy, fed with ``strategy.interest_measure(learner)`` after each of its
-  episodes (its goal is ignored).
+  strategy, whose progress sample after each of its episodes is its measure
+  ``strategy.interest_measure(learner)`` minus the mean of its previous
+  ``interest.window`` measures (its goal is ignored).
 
 With ``learner.batch`` = B > 1, lines 1 to 3 run B episodes at a time and lines 4
-to 6 then learn from them in order (:mod:`sgim.batch`); B = 1 is the loop above.
+to 6 then learn from them in order (:mod:`sgim.batch`); B = 1 is the loop above,
+and both measure through :meth:`Learner.measure` and learn through :meth:`Learner.learn`.
 All randomness comes from the run's seed through
 ``numpy.random.SeedSequence(seed).spawn``: one generator for selection, one
 for the strategies, one for the environment.
@@ -33,31 +43,74 @@ for the strategies, one for the environment.
 
 from __future__ import annotations
 
-from typing import Callable
+import math
+from typing import Callable, Protocol
 
 import numpy as np
 
 from . import batch
-from .competence import goal_competence
 from .config import ConfigError
 from .envs.base import Environment
-from .interest import InterestMap
+from .hierarchy import Hierarchy
+from .interest import InterestMap, progress_sample
 from .memory import Memory
 from .procedures import Means, Resolver
-from .strategies import Strategy
+from .strategies import Attempt, Strategy
+
+STATE_VERSION = 2
+"""The layout of a learner's state; a checkpoint of another layout is refused (:meth:`Learner._checkpoint_restore`)."""
+
+
+class TaskSet(Protocol):
+    """The task set (Alg. 1 line 5, "update M_T, L_T, H") and how the learner exploits it in the test phase."""
+
+    def start(self, learner: "Learner") -> None:
+        """Called once the learner is built."""
+
+    def update(self, learner: "Learner", episode: int) -> None:
+        """After each episode (its id), once it is in the memory; may add tasks with :meth:`Learner.add_task`."""
+
+    def exploit_means(self, learner: "Learner", task: str, goals: np.ndarray) -> list[Means | None]:
+        """For each raw goal of ``task``, the learner's best means (no noise, no learning), or None."""
+
+    def exploit(self, learner: "Learner", task: str, goals: np.ndarray) -> list[np.ndarray | None]:
+        """For each raw goal of ``task``, the compound action of its best means, or None."""
+
+
+class StaticTasks:
+    """The static task set of IM-PB, SGIM-PB and the baselines: every outcome space given, nothing to update;
+    the test means of a goal is the memory's least-cost d * gamma^n episode among its k nearest outcomes,
+    credited to the procedure of its tree that decomposes the task (:meth:`sgim.procedures.Resolver.best_actions`).
+
+    Every executed procedure left its compound action and outcomes in memory, so the best known procedure
+    *as executed* is one of the candidates.  Procedures are not re-resolved here: a re-resolved
+    procedure's outcome is a guess, a recorded one is known."""
+
+    def start(self, learner: "Learner") -> None:
+        pass
+
+    def update(self, learner: "Learner", episode: int) -> None:
+        pass
+
+    def exploit_means(self, learner: "Learner", task: str, goals: np.ndarray) -> list[Means | None]:
+        space = learner.env.outcome_spaces[task]
+        return learner.resolver.best_actions(task, space.normalise(np.atleast_2d(goals)), learner.max_primitives)
+
+    def exploit(self, learner: "Learner", task: str, goals: np.ndarray) -> list[np.ndarray | None]:
+        return [None if m is None else m.actions for m in self.exploit_means(learner, task, goals)]
 
 
 class Learner:
     """Runs Alg. 1 on ``env`` with ``strategies`` over the task set ``tasks`` (default: every outcome space)."""
 
-    models = None   # CHIME's dynamic task set; the default also serves checkpoints written before it existed
-    batch = 1       # learner.batch; the defaults also serve checkpoints written before it existed
+    state_version = 1   # checkpoints of earlier layouts have none: they are refused on load
     _planned = None
 
     def __init__(self, env: Environment, strategies: list[Strategy], config: dict, seed: int,
-                 tasks: list[str] | None = None, models=None) -> None:
+                 tasks: list[str] | None = None, models: TaskSet | None = None) -> None:
         if not strategies:
             raise ValueError("a learner needs at least one strategy")
+        self.state_version = STATE_VERSION
         self.env = env
         self.config = dict(config)
         self.seed = int(seed)
@@ -88,8 +141,10 @@ class Learner:
                                        [s.name for s in goal_strategies if s.applies_to(task)])
             for s in measured:
                 self.interest.add_task(s.name, 1, [s.name])
+        self.hierarchy = Hierarchy(int(config.get("procedure.length", 2)))
         self._goal_strategies = goal_strategies
         self._goalless = [s for s in strategies if not s.needs_goal]
+        self._measures: dict[str, list[float]] = {s.name: [] for s in measured}
         self._code = {s.name: kinds.index(s.kind) for s in strategies}
         self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
         self._task_code = {name: i for i, name in enumerate(self.memory.names)}
@@ -103,9 +158,15 @@ class Learner:
             raise ConfigError(f"learner.batch must be 1 for a dynamic task set (CHIME), got {self.batch}: its models "
                               "learn from each primitive as it runs, and its plans from what they learned")
         self._planned: batch.PlannedEpisodes | None = None
-        self.models = models
-        if models is not None:
-            models.start(self)
+        self.models = models                        # the dynamic task set, None for a static one
+        self.task_set: TaskSet = models if models is not None else StaticTasks()
+        self.task_set.start(self)
+
+    def _checkpoint_restore(self) -> None:
+        if self.state_version != STATE_VERSION:   # the checkpoint loader reports it as a CheckpointError
+            raise ValueError(f"this checkpoint holds a learner of state layout {self.state_version}, this sgim "
+                                  f"reads layout {STATE_VERSION} (interest map per task, procedure trees): start the "
+                                  "run again")
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:
@@ -113,30 +174,17 @@ class Learner:
         if self.batch > 1:
             self._advance(1)
             return
-        strategy, task, goal = self._select()                                    # line 1
-        own = not strategy.needs_goal                                            # own interest: task = strategy
-        attempt = strategy.attempt(self, None if own else task, None if own else goal, self.rng_explore)  # line 2
+        choice = self.select(1)                                                  # line 1
+        strategy, task, goal = choice[0]
+        attempt = self.attempt(strategy, task, goal)                             # line 2
         context = self.env.reset()
         if attempt.run is None:
             obs = self.env.execute(attempt.actions)                              # line 3
         else:
             attempt.actions, obs = attempt.run(self.env, context)               # line 3, closed loop
-        comp, raw_goal = np.nan, None
-        if own and task is not None:
-            comp = float(strategy.interest_measure(self))
-        elif task is not None:
-            space = self.env.outcome_spaces[task]                                # line 4
-            raw_goal = space.denormalise(goal)
-            comp = goal_competence(space, raw_goal, obs.outcomes[task], self.scale)
-        episode = self.memory.add(attempt.actions, obs.outcomes, obs.changed,                  # line 5
-                                  strategy=self._code[strategy.name], task=-1 if own else self._task_code.get(task, -1),
-                                  goal=raw_goal, competence=np.nan if own else comp, procedure=attempt.procedure,
-                                  teacher=self._teacher_code.get(attempt.teacher, -1))
-        if self.models is not None:
-            self.models.update(self, episode)                                    # line 5: M_T, L_T, H
-        if task is not None:
-            self.interest.update(strategy.name, task, goal, comp)                # line 6
-        self.episode += 1
+        outcomes = {k: v[None] for k, v in obs.outcomes.items()}
+        changed = {k: np.array([v]) for k, v in obs.changed.items()}
+        self.learn(choice, [attempt], outcomes, changed, self.measure(choice, [attempt], outcomes, changed))  # 4-6
 
     def run(self, episodes: int, callback: Callable[["Learner"], None] | None = None) -> "Learner":
         """Run ``episodes`` episodes; ``callback(self)`` after each one."""
@@ -165,18 +213,86 @@ class Learner:
             self.interest.add_task(task, self.env.outcome_spaces[task].dim,
                                    [s.name for s in self._goal_strategies if s.applies_to(task)])
 
-    def _select_many(self, n: int) -> list[tuple[Strategy, str | None, np.ndarray | None]]:
-        """``n`` (strategy, task, goal) from the interest map as it stands (a batch)."""
+    def select(self, n: int) -> list[tuple[Strategy, str | None, np.ndarray | None]]:
+        """Alg. 1 line 1 for ``n`` episodes: (strategy, task, normalised goal) from the interest map as it
+        stands; (a goal-less strategy, None, None) without one."""
         if self.interest is None:
             return [(self._goalless[i], None, None) for i in self.rng_select.integers(len(self._goalless), size=n).tolist()]
         return [(self.strategies[c.strategy], c.task, c.goal) for c in self.interest.select_many(n)]
 
-    def _select(self):
-        if self.interest is None:
-            s = self._goalless[int(self.rng_select.integers(len(self._goalless)))]
-            return s, None, None
-        choice = self.interest.select()
-        return self.strategies[choice.strategy], choice.task, choice.goal
+    def attempt(self, strategy: Strategy, task: str | None, goal: np.ndarray | None) -> Attempt:
+        """Alg. 1 line 2: what ``strategy`` proposes for the goal (a goal-less or own-interest one gets none)."""
+        own = not strategy.needs_goal
+        return strategy.attempt(self, None if own else task, None if own else goal, self.rng_explore)
+
+    # --------------------------------------------------------------- learning
+    def measure(self, choices: list, attempts: list[Attempt], outcomes: dict[str, np.ndarray],
+                changed: dict[str, np.ndarray]) -> tuple[list[float], list, list[list]]:
+        """Alg. 1 line 4 for m executed episodes (``choices`` as :meth:`select` gives them, their attempts, and
+        every space's outcomes and changes as columns {space: (m, dim)}, {space: (m,)}), against the memory as
+        it stands: per episode comp(w_g) (NaN without a goal), the raw goal, and the interest map's points
+        (strategy, task, point, competence, progress sample) at w_g and at every w_r."""
+        m = len(attempts)
+        spaces = self.env.outcome_spaces
+        imap = self.interest
+        comps = [math.nan] * m
+        raw_goals: list[np.ndarray | None] = [None] * m
+        points: list[list] = [[] for _ in range(m)]
+        for j, (strategy, task, goal) in enumerate(choices):
+            if task is None:
+                continue
+            if not strategy.needs_goal:                  # own interest: the strategy's measure
+                c = float(strategy.interest_measure(self))
+                past = self._measures[strategy.name]
+                points[j].append((strategy.name, task, goal, c, c - sum(past) / len(past) if past else 0.0))
+                past.append(c)
+                del past[: -imap.window]
+                continue
+            space = spaces[task]
+            reached = space.normalise(outcomes[task][j])
+            d = math.sqrt(float(np.dot(goal - reached, goal - reached)))
+            if d != d:
+                d = space.diagonal
+            comps[j] = c = math.exp(-d / self.scale)
+            raw_goals[j] = space.denormalise(goal)
+            before = math.exp(-self.memory.index[task].nearest(goal)[0] / self.scale)
+            points[j].append((strategy.name, task, goal, c, progress_sample(c, before)))
+            for k in imap.tasks:
+                if k != task and k in spaces and changed[k][j]:        # comp(w_r): every other space reached
+                    u = spaces[k].normalise(outcomes[k][j])
+                    before = math.exp(-self.memory.index[k].nearest(u)[0] / self.scale)
+                    points[j].append((strategy.name, k, u, 1.0, progress_sample(1.0, before)))
+        return comps, raw_goals, points
+
+    def learn(self, choices: list, attempts: list[Attempt], outcomes: dict[str, np.ndarray],
+              changed: dict[str, np.ndarray], measured: tuple[list[float], list, list[list]]) -> None:
+        """Alg. 1 lines 5 and 6 for m executed episodes, in order, with what :meth:`measure` gave for them:
+        memory, hierarchy H, task set, interest map."""
+        comps, raw_goals, points = measured
+        first = self._record(choices, attempts, outcomes, changed, comps, raw_goals)    # line 5
+        for j, ((strategy, task, _), attempt) in enumerate(zip(choices, attempts)):
+            if attempt.procedure is not None and task is not None and strategy.needs_goal:
+                self.hierarchy.update(task, [t for t in self.tasks if t != task], attempt.procedure.spaces, comps[j])
+            self.task_set.update(self, first + j)                                     # line 5: M_T, L_T, H
+            for point in points[j]:
+                self.interest.update(*point)                                         # line 6
+        self.episode += len(attempts)
+
+    def _record(self, choices, attempts, outcomes, changed, comps, raw_goals) -> int:
+        """Put the m episodes in the memory; the id of the first."""
+        tasks = [-1 if (t is None or not s.needs_goal) else self._task_code.get(t, -1) for s, t, _ in choices]
+        codes = [self._code[s.name] for s, _, _ in choices]
+        teachers = [self._teacher_code.get(a.teacher, -1) for a in attempts]
+        if len(attempts) == 1:
+            a = attempts[0]
+            return self.memory.add(a.actions, {k: v[0] for k, v in outcomes.items()},
+                                   {k: bool(v[0]) for k, v in changed.items()}, strategy=codes[0], task=tasks[0],
+                                   goal=raw_goals[0], competence=comps[0], procedure=a.procedure, means=a.means,
+                                   teacher=teachers[0])
+        return self.memory.add_many([a.actions for a in attempts], outcomes, changed, strategy=codes, task=tasks,
+                                    goal=raw_goals, competence=np.asarray(comps), teacher=teachers,
+                                    procedure=[a.procedure for a in attempts],
+                                    means=[a.means for a in attempts])[0]
 
     # ----------------------------------------------------------------- inverse
     def best_actions(self, task: str, goals_u: np.ndarray, max_primitives: int | None = None):
@@ -185,20 +301,10 @@ class Learner:
         return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives)
 
     def exploit_means(self, task: str, goals: np.ndarray) -> list[Means | None]:
-        """Test phase: for each raw goal of ``task``, the known means of least cost d * gamma^n, without
-        noise; None when nothing is known.
-
-        Every executed procedure left its compound action and outcomes in memory, so the best known
-        procedure *as executed* is one of the candidates; a means is credited to the procedure that
-        recorded it.  Procedures are not re-resolved here: a re-resolved procedure's outcome is a
-        guess, a recorded one is known."""
-        if self.models is not None:
-            return self.models.exploit_means(self, task, goals)
-        space = self.env.outcome_spaces[task]
-        return self.resolver.best_actions(task, space.normalise(np.atleast_2d(goals)), self.max_primitives)
+        """Test phase: for each raw goal of ``task``, the learner's best means, without noise; None when nothing
+        is known (:meth:`TaskSet.exploit_means`)."""
+        return self.task_set.exploit_means(self, task, goals)
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""
-        if self.models is not None:
-            return self.models.exploit(self, task, goals)
-        return [None if m is None else m.actions for m in self.exploit_means(task, goals)]
+        return self.task_set.exploit(self, task, goals)

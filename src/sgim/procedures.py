@@ -18,8 +18,17 @@ Means and their cost
     The cheaper wins.  Resolution has a budget of primitives (``max_primitives``):
     subgoal i of L may use at most ``budget - used - (L - 1 - i)``
     primitives, so the total never exceeds the budget, and a means that would
-    exceed it gives way to the best shorter one.  The budget shrinks at each
-    level of recursion, so resolution terminates.
+    exceed it gives way to the best one within it (searched past the k nearest
+    when none of them fits, :meth:`sgim.memory.Memory.best_means`).  The budget
+    shrinks at each level of recursion, so resolution terminates.
+
+Procedure trees
+    Executing a procedure gives a :class:`Resolution`: the compound action and,
+    per subgoal, what resolved it (the episode whose compound action was
+    replayed, a nested Resolution, or nothing known).  The memory records the
+    tree with the episode, and the procedure credited with a means for a goal of
+    T is the node of the recorded tree that decomposes T
+    (:meth:`sgim.memory.Memory.credit`), whichever goal the episode was run for.
 """
 
 from __future__ import annotations
@@ -35,7 +44,9 @@ from .spaces import Procedure
 @dataclass
 class Means:
     """How the learner reaches a goal: a compound action, its predicted cost, and the procedure it comes
-    from (re-resolved now, or the one whose execution recorded this compound action), if any.
+    from (re-resolved now, or the one credited with the recorded episode's outcome), if any.  ``source``
+    is what a procedure records for it: the episode id whose compound action it is, or the
+    :class:`Resolution` of the procedure re-resolved.
 
     ``run``, when given, is a closed-loop means (CHIME's plans): ``run(env, context) -> (actions,
     observation)`` acts in ``env`` after its reset and returns what it executed; ``actions`` is then
@@ -45,6 +56,17 @@ class Means:
     cost: float
     procedure: Procedure | None = None
     run: object = None
+    source: object = None
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """A procedure as executed: its compound action and, per subgoal, what resolved it (an episode id, a
+    nested Resolution, or None: nothing known, a random primitive)."""
+
+    procedure: Procedure
+    means: tuple
+    actions: np.ndarray
 
 
 class Resolver:
@@ -56,38 +78,31 @@ class Resolver:
         self.gamma = float(gamma)
 
     def best_action(self, space: str, goal_u: np.ndarray, budget: int, credit: bool = False) -> Means | None:
-        """The least-cost known compound action.  With ``credit``, ``procedure`` names the procedure that
-        produced it when that procedure decomposes ``space`` into other spaces."""
+        """The least-cost known compound action within ``budget`` primitives.  With ``credit``, ``procedure``
+        is the procedure credited with that episode's outcome in ``space`` (:meth:`Memory.credit`)."""
         ids, costs, _ = self.memory.best_means(space, goal_u, self.k, self.gamma, budget)
         if ids[0] < 0:
             return None
         i = int(ids[0])
-        procedure = self.memory.procedure(i) if credit else None
-        if procedure is not None and space in procedure.spaces:
-            procedure = None
-        return Means(self.memory.compound(i), float(costs[0]), procedure)
+        return Means(self.memory.compound(i), float(costs[0]), self.memory.credit(i, space) if credit else None,
+                     source=i)
 
     def best_actions(self, space: str, goals_u: np.ndarray, budget: int) -> list[Means | None]:
         """:meth:`best_action` with credit for many goals at once (one batched NN query: the test phase)."""
         ids, costs, _ = self.memory.best_means(space, np.atleast_2d(goals_u), self.k, self.gamma, budget)
-        out: list[Means | None] = []
-        for i, c in zip(ids, costs):
-            if i < 0:
-                out.append(None)
-                continue
-            procedure = self.memory.procedure(int(i))
-            if procedure is not None and space in procedure.spaces:
-                procedure = None
-            out.append(Means(self.memory.compound(int(i)), float(c), procedure))
-        return out
+        return [None if i < 0 else Means(self.memory.compound(int(i)), float(c), self.memory.credit(int(i), space),
+                                         source=int(i))
+                for i, c in zip(ids, costs)]
 
-    def best_procedure(self, space: str, goal_u: np.ndarray) -> tuple[Procedure, float] | None:
-        """The known procedure whose outcome in ``space`` is nearest ``goal_u`` by cost d * gamma^n, and its d."""
-        found = self.memory.best_procedure(space, goal_u, self.k, self.gamma)
+    def best_procedure(self, space: str, goal_u: np.ndarray,
+                       spaces: tuple[str, ...] | None = None) -> tuple[Procedure, float] | None:
+        """The credited procedure (of subgoal spaces ``spaces`` when given) whose outcome in ``space`` is
+        nearest ``goal_u`` by cost d * gamma^n, and its d."""
+        found = self.memory.best_procedure(space, goal_u, self.k, self.gamma, spaces)
         if found is None:
             return None
         episode, d = found
-        return self.memory.procedure(episode), d
+        return self.memory.credit(episode, space), d
 
     def resolve(self, space: str, goal_u: np.ndarray, budget: int) -> Means | None:
         """Best means for a normalised goal of ``space`` within ``budget`` primitives (None if none known)."""
@@ -98,20 +113,21 @@ class Resolver:
         # a procedure of L subgoals costs at least d * gamma^L: skip resolving one that cannot win
         if found is not None and (action is None or length_cost(found[1], len(found[0]), self.gamma) < action.cost):
             procedure, d = found
-            actions = self.execute(procedure, budget)
-            if actions is not None:
-                cost = float(length_cost(d, len(actions), self.gamma))
+            done = self.execute(procedure, budget)
+            if done is not None:
+                cost = float(length_cost(d, len(done.actions), self.gamma))
                 if action is None or cost < action.cost:
-                    return Means(actions, cost, procedure)
+                    return Means(done.actions, cost, procedure, source=done)
         return action
 
-    def execute(self, procedure: Procedure, budget: int, fallback=None) -> np.ndarray | None:
-        """The compound action of ``procedure``: each subgoal resolved within what the budget leaves.
+    def execute(self, procedure: Procedure, budget: int, fallback=None) -> Resolution | None:
+        """``procedure`` executed: each subgoal resolved within what the budget leaves.
 
         ``fallback(n_left)`` supplies primitives for a subgoal with no known
         means; without it such a procedure gives None.
         """
         parts: list[np.ndarray] = []
+        sources: list = []
         used = 0
         L = len(procedure)
         for i, (name, goal) in enumerate(zip(procedure.spaces, procedure.goals)):
@@ -123,9 +139,10 @@ class Resolver:
             if means is None:
                 if fallback is None:
                     return None
-                part = fallback(allowed)
+                part, source = fallback(allowed), None
             else:
-                part = means.actions
+                part, source = means.actions, means.source
             parts.append(part)
+            sources.append(source)
             used += len(part)
-        return np.concatenate(parts)
+        return Resolution(procedure, tuple(sources), np.concatenate(parts))

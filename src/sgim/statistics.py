@@ -20,16 +20,22 @@ def strategy_share(memory) -> dict[str, dict[str, float]]:
 
 
 def teacher_share(memory) -> dict[str, dict[str, float]]:
-    """{task: {teacher: fraction of the task's episodes with that teacher}}; episodes without one are "none"."""
+    """{task: {"teacher:kind": fraction of the task's episodes asking that teacher for that kind}}, the kind
+    being the imitation strategy's (``mimic_action``, ``emulate_procedure``); episodes without a teacher are
+    "none"."""
     n = memory.n
     out: dict[str, dict[str, float]] = {}
-    names = list(memory.teacher_names) + ["none"]
+    teacher = memory.teacher[:n].astype(np.int64)
+    strategy = memory.strategy[:n].astype(np.int64)
     for t, name in enumerate(memory.names):
         rows = memory.task[:n] == t
         total = int(rows.sum())
         if total == 0:
             continue
-        codes = memory.teacher[:n][rows].astype(np.int64)
-        counts = np.bincount(np.where(codes < 0, len(names) - 1, codes), minlength=len(names))
-        out[name] = {k: float(c) / total for k, c in zip(names, counts) if c > 0}
+        shares: dict[str, float] = {}
+        pairs, counts = np.unique(np.stack([teacher[rows], strategy[rows]]), axis=1, return_counts=True)
+        for (who, kind), count in zip(pairs.T.tolist(), counts.tolist()):
+            label = "none" if who < 0 else f"{memory.teacher_names[who]}:{memory.strategy_names[kind]}"
+            shares[label] = shares.get(label, 0.0) + float(count) / total
+        out[name] = dict(sorted(shares.items(), key=lambda kv: (kv[0] == "none", kv[0])))
     return out

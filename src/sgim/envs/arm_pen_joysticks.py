@@ -192,14 +192,14 @@ class ArmPenJoysticks(Environment):
         return super().demonstrate_procedure(space, rng)
 
     def default_teachers(self) -> dict[str, dict]:
-        """Action teachers for the simple tasks, procedure teachers for drawing and character (5x the cost of
-        autonomous exploration, 200 demonstrations per space)."""
+        """Action teachers for the simple tasks; teachers of actions or procedures for drawing and character
+        (5x the cost of autonomous exploration, 200 demonstrations per space)."""
         return {
-            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
-            "pen_teacher": {"spaces": ["pen"], "kind": "action", "demos": 200, "cost": 5.0},
-            "joystick_teacher": {"spaces": ["joystick1", "joystick2"], "kind": "action", "demos": 200, "cost": 5.0},
-            "drawing_teacher": {"spaces": ["drawing"], "kind": "procedure", "demos": 200, "cost": 5.0},
-            "character_teacher": {"spaces": ["character"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "hand_teacher": {"spaces": ["hand"], "kinds": ["action"], "demos": 200, "cost": 5.0},
+            "pen_teacher": {"spaces": ["pen"], "kinds": ["action"], "demos": 200, "cost": 5.0},
+            "joystick_teacher": {"spaces": ["joystick1", "joystick2"], "kinds": ["action"], "demos": 200, "cost": 5.0},
+            "drawing_teacher": {"spaces": ["drawing"], "kinds": ["action", "procedure"], "demos": 200, "cost": 5.0},
+            "character_teacher": {"spaces": ["character"], "kinds": ["action", "procedure"], "demos": 200, "cost": 5.0},
         }
 
     # ---------------------------------------------------------------- internals

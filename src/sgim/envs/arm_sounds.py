@@ -298,13 +298,13 @@ class ArmSounds(Environment):
         return super().demonstrate_procedure(space, rng)
 
     def default_teachers(self) -> dict[str, dict]:
-        """Action teachers for hand and objects, procedure teachers for the sounds and the tune (cost 5,
-        200 demonstrations per space)."""
+        """Action teachers for hand and objects; teachers of actions or procedures for the sounds and the tune
+        (cost 5, 200 demonstrations per space)."""
         return {
-            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
-            "object_teacher": {"spaces": list(OBJECTS), "kind": "action", "demos": 200, "cost": 5.0},
-            "sound_teacher": {"spaces": ["blue_sound", "green_sound"], "kind": "procedure", "demos": 200, "cost": 5.0},
-            "tune_teacher": {"spaces": ["tune"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "hand_teacher": {"spaces": ["hand"], "kinds": ["action"], "demos": 200, "cost": 5.0},
+            "object_teacher": {"spaces": list(OBJECTS), "kinds": ["action"], "demos": 200, "cost": 5.0},
+            "sound_teacher": {"spaces": ["blue_sound", "green_sound"], "kinds": ["action", "procedure"], "demos": 200, "cost": 5.0},
+            "tune_teacher": {"spaces": ["tune"], "kinds": ["action", "procedure"], "demos": 200, "cost": 5.0},
         }
 
     # ---------------------------------------------------------------- internals

@@ -117,8 +117,9 @@ class Environment(ABC):
         raise ValueError(f"{type(self).__name__} has no scripted procedure for {space!r}")
 
     def default_teachers(self) -> dict[str, dict]:
-        """The teachers of this environment: {name: {"spaces": [...], "kind": "action" | "procedure",
-        "demos": int, "cost": float}} (see :mod:`sgim.teachers`)."""
+        """The teachers of this environment: {name: {"spaces": [...], "kinds": ["action"] or ["action",
+        "procedure"] (where ``demonstrate_procedure`` decomposes the spaces), "demos": int, "cost": float}}
+        (see :mod:`sgim.teachers`)."""
         return {}
 
     def record_episode(self, actions: np.ndarray) -> Observation:

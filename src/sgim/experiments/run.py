@@ -9,11 +9,13 @@
     OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std,
                              error_raw, n_primitives, procedure_share
     OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test sequence
-                             length, strategy shares, learned hierarchy, teacher shares and
+                             length, strategy shares, the hierarchy (test phase ``hierarchy``; learned
+                             while exploring ``hierarchy_learned``, and at every evaluation
+                             ``hierarchy_learned_during_run``), teacher shares per (teacher, kind) and
                              demonstrations requested; written last: its presence marks a finished run
     OUT/learning_curves.png  test error per space against episodes
     OUT/strategies.png       share of each strategy per task over the run
-    OUT/hierarchy.png        the learned hierarchy (when the algorithm uses procedures)
+    OUT/hierarchy.png        the hierarchy learned while exploring and the test phase's (with procedures)
     OUT/teachers.png         share of each teacher per task over the run (when there are teachers)
     OUT/chime_hierarchy.png  CHIME: the discovered hierarchy of models (summary.json: discovered_models,
     OUT/chime_timeline.png   active_models); their competence and events over the run
@@ -199,6 +201,8 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
                 state["rows"].append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
                                       s.procedure_share])
             state["pairs"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
+            state.setdefault("learned", []).append({"episode": learner.episode,
+                                                    "hierarchy": learner.hierarchy.table(learner.tasks)})
             state["next_eval"] += 1
             timings["eval"] += time.perf_counter() - te
         done = learner.episode == episodes
@@ -257,11 +261,14 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
         summary["demonstrations_requested"] = int((learner.memory.teacher[: learner.memory.n] >= 0).sum())
     uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
     if uses_procedures:
-        summary["hierarchy"] = state["pairs"]
+        summary["hierarchy"] = state["pairs"]                          # test phase (sgim.hierarchy)
+        summary["hierarchy_learned"] = learner.hierarchy.table(learner.tasks)   # learned while exploring
+        summary["hierarchy_learned_during_run"] = state.get("learned", [])
     if getattr(learner, "models", None) is not None:   # a dynamic task set (CHIME): every model event, the final models
         summary["discovered_models"] = learner.models.summary()
         summary["active_models"] = learner.models.active_models()
-    from ..report.plots import hierarchy_graph, learning_curves, strategy_shares, teacher_shares
+    from ..report.figures import hierarchy, hierarchy_edges
+    from ..report.plots import learning_curves, strategy_shares, teacher_shares
 
     algo, env, seed = run_table["algorithm"], run_table["env"], run_table["seed"]
     title = f"{algo} on {env}, seed {seed}"
@@ -270,7 +277,10 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
     if learner.memory.teacher_names:
         teacher_shares(learner.memory, out / "teachers.png", title=title)
     if uses_procedures:
-        hierarchy_graph(summary["hierarchy"], list(learner.env.outcome_spaces), out / "hierarchy.png", title=title)
+        graphs = {"learned while exploring (P(best decomposition))": hierarchy_edges(summary["hierarchy_learned"], 0.1),
+                  "test phase (share of test goals)": hierarchy_edges(summary["hierarchy"], 0.1)}
+        hierarchy(graphs, {k: c for k, c in zip(graphs, ("#1f77b4", "#d62728"))}, out / "hierarchy.png",
+                  f"{title}: learned hierarchy H, task -> the spaces of its procedures (pairs of share >= 0.1)")
     if getattr(learner, "models", None) is not None:
         from ..report.chime import hierarchy_figure, timeline_figure
 

@@ -47,10 +47,16 @@ class Memory:
         self.procedure_length = int(procedure_length)
         self.procedure_spaces = np.full((cap, self.procedure_length), -1, dtype=np.int16)
         self.procedure_goals = np.full((cap, self.procedure_length, self.goal_dim), np.nan)
+        self.subgoal_means = np.full((cap, self.procedure_length), -1, dtype=np.int64)
+        self.n_nested = 0
+        self.nested_spaces = np.full((16, self.procedure_length), -1, dtype=np.int16)
+        self.nested_goals = np.full((16, self.procedure_length, self.goal_dim), np.nan)
+        self.nested_means = np.full((16, self.procedure_length), -1, dtype=np.int64)
         self.outcomes = {k: np.full((cap, s.dim), np.nan) for k, s in spaces.items()}
         self.changed = {k: np.zeros(cap, dtype=bool) for k in spaces}
         self.index = {k: NNIndex(s.dim) for k, s in spaces.items()}
         self.procedure_index = {k: NNIndex(s.dim) for k, s in spaces.items()}
+        self.pair_index: dict[tuple[str, tuple[str, ...]], NNIndex] = {}   # (space, credited spaces) -> index
         self._space_code = {k: i for i, k in enumerate(self.names)}
 
     def __len__(self) -> int:
@@ -77,13 +83,16 @@ class Memory:
         self.competence = grown(self.competence, np.nan)
         self.procedure_spaces = grown(self.procedure_spaces, -1)
         self.procedure_goals = grown(self.procedure_goals, np.nan)
+        self.subgoal_means = grown(self.subgoal_means, -1)
         self.outcomes = {k: grown(v, np.nan) for k, v in self.outcomes.items()}
         self.changed = {k: grown(v, False) for k, v in self.changed.items()}
 
     def add(self, actions: np.ndarray, outcomes: dict[str, np.ndarray], changed: dict[str, bool], *,
             strategy: int, task: int = -1, goal: np.ndarray | None = None, competence: float = np.nan,
-            teacher: int = -1, procedure: Procedure | None = None) -> int:
-        """Record one episode; returns its id (the episode number, from 0)."""
+            teacher: int = -1, procedure: Procedure | None = None, means: tuple | None = None) -> int:
+        """Record one episode; returns its id (the episode number, from 0).  ``means``: how each subgoal of
+        ``procedure`` was resolved (an episode id, a nested resolution with ``procedure`` and ``means``, or
+        None), see the module docstring."""
         if self.n == self.capacity:
             self._grow()
         i = self.n
@@ -101,23 +110,79 @@ class Memory:
         if procedure is not None:
             if len(procedure) > self.procedure_length:
                 raise ValueError(f"a procedure of {len(procedure)} subgoals exceeds procedure.length = {self.procedure_length}")
-            for j, (name, g) in enumerate(zip(procedure.spaces, procedure.goals)):
-                self.procedure_spaces[i, j] = self._space_code[name]
-                self.procedure_goals[i, j, : len(g)] = g
+            self._write_procedure(self.procedure_spaces, self.procedure_goals, self.subgoal_means, i, procedure, means)
         for k, space in self.spaces.items():
             self.outcomes[k][i] = outcomes[k]
             if changed[k]:
                 self.changed[k][i] = True
                 u = space.normalise(outcomes[k])
                 self.index[k].add(u, i)
-                if procedure is not None and k not in procedure.spaces:
-                    self.procedure_index[k].add(u, i)
+                if procedure is not None:
+                    self._index_credit(k, u, i)
         self.n += 1
         return i
 
+    def _index_credit(self, space: str, u: np.ndarray, i: int) -> None:
+        """Put episode ``i`` (outcome ``u`` in ``space``) in the procedure indexes when a procedure is credited."""
+        credited = self.credit(i, space)
+        if credited is not None:
+            self.procedure_index[space].add(u, i)
+            key = (space, credited.spaces)
+            if key not in self.pair_index:
+                self.pair_index[key] = NNIndex(self.spaces[space].dim, capacity=64)
+            self.pair_index[key].add(u, i)
+
+    def _write_procedure(self, spaces: np.ndarray, goals: np.ndarray, codes: np.ndarray, row: int,
+                         procedure: Procedure, means: tuple | None) -> None:
+        """Write a procedure node (its spaces, goals and the code of each subgoal's means) at ``row``."""
+        for j, (name, g) in enumerate(zip(procedure.spaces, procedure.goals)):
+            spaces[row, j] = self._space_code[name]
+            goals[row, j, : len(g)] = g
+        for j, m in enumerate(means or ()):
+            codes[row, j] = self._means_code(m)
+
+    def _means_code(self, m) -> int:
+        """The code of one subgoal's means: an episode id, -1 for none, -2 - r for a nested node (written)."""
+        if m is None:
+            return -1
+        if isinstance(m, (int, np.integer)):
+            return int(m)
+        r = self.n_nested
+        if r == len(self.nested_means):
+            grow = lambda a, fill: np.concatenate([a, np.full_like(a, fill)])   # noqa: E731
+            self.nested_spaces = grow(self.nested_spaces, -1)
+            self.nested_goals = grow(self.nested_goals, np.nan)
+            self.nested_means = grow(self.nested_means, -1)
+        self.n_nested += 1
+        self._write_procedure(self.nested_spaces, self.nested_goals, self.nested_means, r, m.procedure, m.means)
+        return -2 - r
+
+    def credit(self, i: int, space: str) -> Procedure | None:
+        """The procedure of episode ``i``'s tree credited with its outcome in ``space`` (see the module
+        docstring), or None (a plain action, or no node decomposes ``space`` into other spaces)."""
+        code = self._space_code[space]
+        table, row = (self.procedure_spaces, self.procedure_goals, self.subgoal_means), int(i)
+        for _ in range(64):   # a tree is finite; the bound only guards against a corrupted memory
+            codes = table[0][row]
+            codes = codes[codes >= 0]
+            if codes.size == 0:
+                return None
+            hits = np.flatnonzero(codes == code)
+            if hits.size == 0:
+                names = tuple(self.names[c] for c in codes)
+                return Procedure(names, tuple(table[1][row, j, : self.spaces[n].dim].copy() for j, n in enumerate(names)))
+            child = int(table[2][row, hits[-1]])
+            if child >= 0:
+                table, row = (self.procedure_spaces, self.procedure_goals, self.subgoal_means), child
+            elif child <= -2:
+                table, row = (self.nested_spaces, self.nested_goals, self.nested_means), -2 - child
+            else:
+                return None
+        return None
+
     def add_many(self, actions: list[np.ndarray], outcomes: dict[str, np.ndarray], changed: dict[str, np.ndarray], *,
                  strategy: np.ndarray, task: np.ndarray, goal: list, competence: np.ndarray, teacher: np.ndarray,
-                 procedure: list) -> range:
+                 procedure: list, means: list | None = None) -> range:
         """Record m episodes at once (a batch, ``learner.batch``): what m calls of :meth:`add` record, with
         the columns written by slices, each NN index fed as by m adds.  ``outcomes`` / ``changed`` are columns
         ({space: (m, dim)}, {space: (m,)}); ``goal`` and ``procedure`` are lists with None where absent.
@@ -151,9 +216,8 @@ class Memory:
                     self.goal[i0 + j, : len(g)] = g
         for j, p in enumerate(procedure):
             if p is not None:
-                for s, (name, g) in enumerate(zip(p.spaces, p.goals)):
-                    self.procedure_spaces[i0 + j, s] = self._space_code[name]
-                    self.procedure_goals[i0 + j, s, : len(g)] = g
+                self._write_procedure(self.procedure_spaces, self.procedure_goals, self.subgoal_means, i0 + j, p,
+                                      None if means is None else means[j])
         for k, space in self.spaces.items():
             self.outcomes[k][rows] = outcomes[k]
             self.changed[k][rows] = changed[k]
@@ -161,9 +225,9 @@ class Memory:
             if where.size:
                 u = space.normalise(outcomes[k][where])
                 self.index[k].add_many(u, i0 + where)
-                by_procedure = [r for r, j in enumerate(where) if procedure[j] is not None and k not in procedure[j].spaces]
-                if by_procedure:
-                    self.procedure_index[k].add_many(u[by_procedure], i0 + where[by_procedure])
+                for r, j in enumerate(where.tolist()):
+                    if procedure[j] is not None:
+                        self._index_credit(k, u[r], i0 + j)
         self.n += m
         return range(i0, i0 + m)
 
@@ -177,14 +241,27 @@ class Memory:
         goals = tuple(self.procedure_goals[i, j, : self.spaces[n].dim].copy() for j, n in enumerate(names))
         return Procedure(names, goals)
 
-    def best_procedure(self, space: str, goal_u: np.ndarray, k: int, gamma: float) -> tuple[int, float] | None:
-        """Among the k procedure episodes nearest the normalised goal in ``space``, the one of least
-        d * gamma^n: (episode id, its distance d), or None when no procedure reached ``space``."""
-        d, ids = self.procedure_index[space].query(goal_u, k)
+    def best_procedure(self, space: str, goal_u: np.ndarray, k: int, gamma: float,
+                       spaces: tuple[str, ...] | None = None) -> tuple[int, float] | None:
+        """Among the k episodes nearest the normalised goal in ``space`` whose outcome there a procedure is
+        credited with (:meth:`credit`; of subgoal spaces ``spaces`` when given), the one of least
+        d * gamma^n: (episode id, its distance d), or None when no such procedure reached ``space``."""
+        index = self.procedure_index[space] if spaces is None else self.pair_index.get((space, tuple(spaces)))
+        if index is None:
+            return None
+        d, ids = index.query(goal_u, k)
         if d.shape[1] == 0:
             return None
         j = int(np.argmin(length_cost(d[0], self.n_primitives[ids[0]], gamma)))
         return int(ids[0, j]), float(d[0, j])
+
+    def reached_sample(self, space: str, rng: np.random.Generator) -> np.ndarray:
+        """A raw outcome of ``space`` drawn uniformly among those the episodes reached (changed), or uniformly
+        in the space before any."""
+        index = self.index[space]
+        if index.n == 0:
+            return self.spaces[space].sample(rng)
+        return self.spaces[space].denormalise(index.points[int(rng.integers(index.n))].copy())
 
     def compound(self, i: int) -> np.ndarray:
         """The compound action of episode ``i`` as an (n, p) array (a copy)."""
@@ -192,14 +269,30 @@ class Memory:
 
     def best_means(self, space: str, goals_u: np.ndarray, k: int, gamma: float,
                    max_primitives: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For each normalised goal, the episode among its k nearest whose cost d * gamma^n is least.
+        """For each normalised goal, the episode among its k nearest whose cost d * gamma^n is least; with a
+        budget of ``max_primitives``, among those of at most that many primitives, searching past the k
+        nearest (4k, 16k, ... nearest) for a goal none of whose k nearest fits.
 
         Returns ``(episode ids, costs, distances)``, each of length m; id -1 when
         the space has no data (or no episode short enough).
         """
         if k == 1 and np.ndim(goals_u) == 1:
-            return self._best_mean_one(space, goals_u, gamma, max_primitives)
-        d, ids = self.index[space].query(goals_u, k)
+            found = self._best_mean_one(space, goals_u, gamma, max_primitives)
+            if found[0][0] >= 0 or max_primitives is None or len(self.index[space]) <= 1:
+                return found
+        goals = np.atleast_2d(goals_u)
+        best, cost, dist = self._best_of_nearest(space, goals, k, gamma, max_primitives)
+        missing = np.flatnonzero(best < 0)
+        kk = k
+        while missing.size and max_primitives is not None and kk < len(self.index[space]):
+            kk *= 4
+            b, c, d = self._best_of_nearest(space, goals[missing], kk, gamma, max_primitives)
+            best[missing], cost[missing], dist[missing] = b, c, d
+            missing = missing[b < 0]
+        return best, cost, dist
+
+    def _best_of_nearest(self, space: str, goals: np.ndarray, k: int, gamma: float, max_primitives: int | None):
+        d, ids = self.index[space].query(goals, k)
         m = len(d)
         if d.shape[1] == 0:
             return np.full(m, -1), np.full(m, np.inf), np.full(m, np.inf)

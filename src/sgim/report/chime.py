@@ -7,19 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from .draw import _pyplot, save_figure
+from .figures import levels
 from ..chime.models import ACTIONS, START
 
 _EVENTS = {"discovered": ("o", "#2ca02c"), "refined": ("D", "#1f77b4"), "controllable": ("*", "#ff7f0e"),
            "dropped": ("X", "#d62728")}
-
-
-def _levels(edges: list[tuple[str, str]], nodes: list[str]) -> dict[str, int]:
-    """Level of each node: primitives 0, a space one above the highest space it uses (edges output -> used)."""
-    level = {n: 0 for n in nodes}
-    for _ in range(len(nodes) + 1):
-        for a, b in edges:
-            level[a] = max(level[a], level[b] + 1)
-    return level
 
 
 def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> Path:
@@ -42,7 +34,10 @@ def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> 
                 dotted.append((spec.output, k))
             else:
                 notes.setdefault(spec.output, []).append(c)
-    level = _levels([(a, b) for a, b, _ in solid if a != b] + dotted, nodes)
+    edges: dict[str, dict[str, float]] = {}
+    for a, b in [(a, b) for a, b, _ in solid if a != b] + dotted:
+        edges.setdefault(a, {})[b] = 1.0
+    level = levels(edges, nodes)   # primitives 0, a space one above the highest space it uses
     g = nx.DiGraph()
     for n in nodes:
         g.add_node(n, level=level[n])

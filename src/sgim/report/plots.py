@@ -76,40 +76,13 @@ def strategy_shares(memory, path: Path, title: str = "", window: int | None = No
 
 
 def teacher_shares(memory, path: Path, title: str = "", window: int | None = None) -> Path:
-    """One panel per task: the share of each teacher (or none: autonomous) among the task's episodes over time."""
-    codes = np.where(memory.teacher < 0, len(memory.teacher_names), memory.teacher)
-    return _shares_over_time(memory, codes, list(memory.teacher_names) + ["none (autonomous)"], path, title,
-                             "teacher", window)
-
-
-def hierarchy_graph(hierarchy: dict[str, dict[str, float]], spaces: list[str], path: Path, title: str = "",
-                    min_share: float = 0.1) -> Path:
-    """The learned hierarchy H: an arrow task -> space for each space of a procedure pair holding at least
-    ``min_share`` of the task's good procedures; width and label give the share.  Tasks are laid out by
-    level: a task sits above the spaces it uses."""
-    import networkx as nx
-
-    from .figures import hierarchy_edges, levels
-
-    plt = _pyplot()
-    edges = hierarchy_edges(hierarchy, min_share)
-    g = nx.DiGraph()
-    g.add_nodes_from(spaces)
-    g.add_weighted_edges_from((t, s, w) for t, used in edges.items() for s, w in used.items())
-    level = levels(edges, spaces)
-    for node in g.nodes:
-        g.nodes[node]["level"] = level.get(node, 0)
-    pos = nx.multipartite_layout(g, subset_key="level", align="horizontal")
-    fig, ax = plt.subplots(figsize=(7, 5))
-    widths = [1 + 4 * g.edges[e]["weight"] for e in g.edges]
-    nx.draw_networkx_nodes(g, pos, ax=ax, node_color="#deebf7", edgecolors="#3182bd", node_size=2200)
-    nx.draw_networkx_labels(g, pos, ax=ax, font_size=9)
-    nx.draw_networkx_edges(g, pos, ax=ax, width=widths, edge_color="#636363", arrowsize=18, node_size=2200,
-                           connectionstyle="arc3,rad=0.08")
-    nx.draw_networkx_edge_labels(g, pos, ax=ax, font_size=7,
-                                 edge_labels={e: f"{g.edges[e]['weight']:.2f}" for e in g.edges})
-    ax.set_axis_off()
-    ax.set_title((title + "\n" if title else "") +
-                 f"learned hierarchy: task -> spaces of its good procedures (share >= {min_share:g})", fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, path)
+    """One panel per task: the share of each (teacher, kind of imitation) -- or none: autonomous -- among the
+    task's episodes over time."""
+    n = memory.n
+    teacher, strategy = memory.teacher[:n].astype(np.int64), memory.strategy[:n].astype(np.int64)
+    pairs = sorted({(int(t), int(k)) for t, k in zip(teacher.tolist(), strategy.tolist()) if t >= 0})
+    labels = [f"{memory.teacher_names[t]}:{memory.strategy_names[k]}" for t, k in pairs] + ["none (autonomous)"]
+    code = {p: i for i, p in enumerate(pairs)}
+    codes = np.array([code.get((t, k), len(pairs)) for t, k in zip(teacher.tolist(), strategy.tolist())],
+                     dtype=np.int64)
+    return _shares_over_time(memory, codes, labels, path, title, "teacher and kind", window)

@@ -466,7 +466,11 @@ class _Decoder:
             for name in _transient(cls):
                 object.__setattr__(obj, name, None)
             for name, val in node["attrs"].items():
-                object.__setattr__(obj, name, self.dec(val))
+                try:
+                    object.__setattr__(obj, name, self.dec(val))
+                except AttributeError:
+                    raise CheckpointError(f"cannot restore {v}: it has no attribute {name!r} in this sgim (a checkpoint "
+                                          "of an older layout); start the run again") from None
             if callable(getattr(cls, "_checkpoint_restore", None)):
                 self.restore.append(obj)
             return obj
@@ -512,7 +516,12 @@ def decode(tree, arrays) -> Any:
     d = _Decoder(arrays)
     root = d.dec(tree)
     for obj in d.restore:
-        obj._checkpoint_restore()
+        try:
+            obj._checkpoint_restore()
+        except CheckpointError:
+            raise
+        except ValueError as e:   # an object refusing the state it was given (e.g. a learner of another layout)
+            raise CheckpointError(str(e)) from None
     return root
 
 

@@ -23,7 +23,8 @@ from ..spaces import Procedure
 
 @dataclass
 class Attempt:
-    """What a strategy proposes: a compound action, and how it was made.
+    """What a strategy proposes: a compound action, and how it was made: the procedure executed, if any,
+    with ``means``, what resolved each of its subgoals (:class:`sgim.procedures.Resolution`).
 
     ``run``, when given, executes the attempt in closed loop instead:
     ``run(env, context) -> (actions, observation)`` acts after the reset (one
@@ -32,6 +33,7 @@ class Attempt:
 
     actions: np.ndarray
     procedure: Procedure | None = None
+    means: tuple | None = None
     teacher: str | None = None
     info: dict = field(default_factory=dict)
     run: Callable | None = None

@@ -7,9 +7,11 @@
   procedure for w_g, perturb its subgoals (Gaussian, ``noise`` in normalised
   units, clipped) and execute it through the learner's own means.
 
-There is one such strategy per teacher, named ``<kind>:<teacher>`` in the
-interest map, offered only for the teacher's spaces; its cost is the
-teacher's, so the interest map weighs progress against the price of asking.
+There is one such strategy per teacher and kind it offers, named
+``<kind>:<teacher>`` in the interest map, offered only for the teacher's
+spaces: who, what and when to imitate is chosen by interest.  Its cost is
+the teacher's, so the interest map weighs progress against the price of
+asking.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class MimicAction(Imitation):
     kind = "mimic_action"  # type: ignore[assignment]
 
     def attempt(self, learner, task, goal, rng):
-        demo = self.teacher.answer(task, goal)[: self.max_primitives]
+        demo = self.teacher.answer(task, goal, "action")[: self.max_primitives]
         return Attempt(perturb(demo, learner.env.action_space, self.noise, rng), teacher=self.teacher.name)
 
 
@@ -50,6 +52,8 @@ class EmulateProcedure(Imitation):
     kind = "emulate_procedure"  # type: ignore[assignment]
 
     def attempt(self, learner, task, goal, rng):
-        procedure = perturb_procedure(self.teacher.answer(task, goal), learner.env.outcome_spaces, self.noise, rng)
-        return Attempt(run_procedure(learner, procedure, self.max_primitives, rng), procedure=procedure,
-                       teacher=self.teacher.name)
+        procedure = perturb_procedure(self.teacher.answer(task, goal, "procedure"), learner.env.outcome_spaces,
+                                      self.noise, rng)
+        attempt = run_procedure(learner, procedure, self.max_primitives, rng)
+        attempt.teacher = self.teacher.name
+        return attempt

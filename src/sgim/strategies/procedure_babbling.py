@@ -1,15 +1,20 @@
 """Procedure babbling: autonomous exploration of the procedure space (IM-PB, paper section 4.1).
 
-For a goal w_g of task T, let (P, d) be the known procedure whose outcome in
-Omega_T is least costly for w_g (d its normalised distance).  With
-probability competence(d) = exp(-d / kappa) -- local when a close solution
-exists -- the learner perturbs P's subgoals with Gaussian noise of standard
-deviation ``noise`` (normalised units, clipped to the unit box); otherwise it
-draws a random procedure: ``length`` spaces uniformly among the other tasks
-(repetition allowed: a drawing is (pen, pen)) and a uniform subgoal in each.
+For a goal w_g of task T the learner first chooses the subgoal spaces: ``length``
+spaces among the other tasks (repetition allowed: a drawing is (pen, pen)),
+drawn from the learned hierarchy H (:meth:`sgim.hierarchy.Hierarchy.draw`:
+dense at first, pruned by experience).  Let (P, d) be the known procedure of
+those spaces whose outcome in Omega_T is least costly for w_g (d its
+normalised distance).  With probability competence(d) = exp(-d / kappa) --
+local when a close solution exists -- the learner perturbs P's subgoals with
+Gaussian noise of standard deviation ``noise`` (normalised units, clipped to
+the unit box); otherwise it tries new subgoals, each an outcome the learner
+has reached in its space (uniform among them: a subgoal it has means for).
 The procedure is then executed through the learner's own means
 (:meth:`sgim.procedures.Resolver.execute`) within ``max_primitives``; a
-subgoal with no known means gets one random primitive.
+subgoal with no known means gets one random primitive.  So each
+decomposition competes on the goals it can reach near where it has reached
+before, and H learns from these competences which one serves T.
 """
 
 from __future__ import annotations
@@ -22,15 +27,17 @@ from .base import Attempt, Strategy
 from .random_action import random_compound
 
 
-def run_procedure(learner, procedure: Procedure, max_primitives: int, rng: np.random.Generator) -> np.ndarray:
-    """The compound action of ``procedure`` through the learner's means; one random primitive for a subgoal
-    with no known means."""
+def run_procedure(learner, procedure: Procedure, max_primitives: int, rng: np.random.Generator) -> Attempt:
+    """``procedure`` executed through the learner's means (one random primitive for a subgoal with no known
+    means), as an attempt recording how each subgoal was resolved."""
     space = learner.env.action_space
-    return learner.resolver.execute(procedure, max_primitives, fallback=lambda n: random_compound(space, 1, rng))
+    done = learner.resolver.execute(procedure, max_primitives, fallback=lambda n: random_compound(space, 1, rng))
+    return Attempt(done.actions, procedure=procedure, means=done.means)
 
 
 class ProcedureBabbling(Strategy):
-    """sigma_procedure: perturb the best known procedure, or try a random one (see the module docstring)."""
+    """sigma_procedure: spaces from H, then perturb the best known procedure of those spaces or try new
+    subgoals (see the module docstring)."""
 
     name = "procedure_babbling"
 
@@ -45,14 +52,10 @@ class ProcedureBabbling(Strategy):
         self.max_primitives = int(max_primitives)
 
     def attempt(self, learner, task, goal, rng):
-        spaces = learner.env.outcome_spaces
-        found = learner.resolver.best_procedure(task, goal)
+        names = learner.hierarchy.draw(task, [t for t in learner.tasks if t != task], rng)
+        found = learner.resolver.best_procedure(task, goal, names)
         if found is not None and rng.random() < competence(found[1], learner.scale):
-            procedure, mode = perturb_procedure(found[0], spaces, self.noise, rng), "local"
+            procedure = perturb_procedure(found[0], learner.env.outcome_spaces, self.noise, rng)
         else:
-            others = [t for t in learner.tasks if t != task]
-            names = tuple(others[int(i)] for i in rng.integers(len(others), size=self.length))
-            procedure = Procedure(names, tuple(spaces[n].sample(rng) for n in names))
-            mode = "random"
-        return Attempt(run_procedure(learner, procedure, self.max_primitives, rng), procedure=procedure,
-                       info={"mode": mode})
+            procedure = Procedure(names, tuple(learner.memory.reached_sample(n, rng) for n in names))
+        return run_procedure(learner, procedure, self.max_primitives, rng)
