@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from report import machine, mean_sem, write_results  # beside this file
+from report import machine, write_results  # beside this file
 
 HERE = Path(__file__).resolve().parent
 
@@ -69,8 +69,10 @@ def main() -> None:
             speed = statistics.median(r["it_s"] for r in rows)
             errs = []
             for k in spaces:
-                m, s = mean_sem([r["error"][k] for r in rows])
-                errs.append(f"{m:.4f} +- {s:.4f}")
+                from sgim.store.results import sem
+
+                values = [r["error"][k] for r in rows]
+                errs.append(f"{statistics.fmean(values):.4f} +- {sem(values):.4f}")
             lines.append(f"| {algo} | {b} | {speed:,.0f} | {speed / base:.2f} | " + " | ".join(errs) + " |")
     lines.append("")
     out = write_results(HERE / "results" / f"batch_{args.env}.md", "\n".join(lines))

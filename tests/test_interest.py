@@ -105,6 +105,22 @@ def test_one_partition_per_task_a_strategy_used_more_gets_no_more_weight():
     assert chosen.count("rarely") / 4000 == pytest.approx(0.5, abs=0.05)
 
 
+def test_a_task_with_more_points_gets_no_more_weight():
+    """Regions weigh interest x volume: a task whose every episode adds a point (many regions) is chosen as
+    often as one with 5x fewer points (few regions) at the same progress per point."""
+    im = _map({"s": 1.0}, p_interest=1.0, p_random=0.0, p_poor=0.0, split_threshold=20)
+    im.add_task("busy", 2, ["s"])
+    im.add_task("quiet", 2, ["s"])
+    rng = np.random.default_rng(4)
+    for i in range(2000):
+        im.update("s", "busy", rng.random(2), 0.5, 0.02)
+        if i % 5 == 0:
+            im.update("s", "quiet", rng.random(2), 0.5, 0.02)
+    assert len(im.tasks["busy"].leaves) > 3 * len(im.tasks["quiet"].leaves)
+    chosen = [im.select().task for _ in range(4000)]
+    assert chosen.count("quiet") / 4000 == pytest.approx(0.5, abs=0.05)
+
+
 def test_every_point_counts_for_its_own_strategy_only():
     im = _map({"s": 1.0, "t": 1.0})
     im.add_task("a", 1, ["s"])
@@ -165,7 +181,7 @@ def test_regions_split_as_points_arrive():
 
 
 def test_weights_follow_splits_and_new_tasks():
-    """The cached weights draw each (leaf, strategy) in proportion to interest / cost as a rebuild over every
+    """The weights draw each (leaf, strategy) in proportion to interest x volume / cost as a sum over every
     leaf would, through splits and a task added midway."""
     im = _map({"a": 1.0, "b": 3.0}, split_threshold=12, p_interest=1.0, p_random=0.0, p_poor=0.0)
     im.add_task("x", 2, ["a", "b"])
@@ -180,7 +196,7 @@ def test_weights_follow_splits_and_new_tasks():
     for task, part in im.tasks.items():
         for leaf in part.leaves:
             for k, s in enumerate(part.strategies):
-                expected[(task, s)] = expected.get((task, s), 0.0) + leaf.interest[k] / im.costs[s]
+                expected[(task, s)] = expected.get((task, s), 0.0) + leaf.interest[k] * leaf.volume / im.costs[s]
     total = sum(expected.values())
     drawn = [im.select() for _ in range(6000)]
     for (task, s), w in expected.items():

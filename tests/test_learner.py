@@ -68,21 +68,18 @@ def test_keyword_overrides_and_errors():
         make_learner("sagg-riac", "arm-pen-joysticks", bogus=1)
 
 
-def test_goal_competence_has_the_bits_of_competence_of_normalised_distance():
-    from sgim.competence import competence, goal_competence, normalised_distance
-    from sgim.spaces import OutcomeSpace
+def test_recorded_competence_is_that_of_the_normalised_distance():
+    """comp(w_g) = exp(-d / kappa) of the normalised distance from the goal to the outcome reached in its space
+    (sqrt(dim) when nothing was reached), for every goal-directed episode."""
+    from sgim.competence import competence, normalised_distance
 
-    rng = np.random.default_rng(6)
-    for dim in (1, 2, 3, 9):
-        space = OutcomeSpace(-rng.random(dim) * 3, rng.random(dim) * 5 + 0.1, name="s")
-        for _ in range(300):
-            goal = space.denormalise(rng.random(dim))
-            reached = space.sample(rng)
-            if rng.random() < 0.1:
-                reached[0] = np.nan
-            for scale in (0.25, 1.0):
-                expected = float(competence(normalised_distance(space, goal, reached), scale))
-                assert goal_competence(space, goal, reached, scale) == expected
+    learner = make_learner("im-pb", "arm-pen-joysticks", seed=3).run(300)
+    m = learner.memory
+    for i in range(300):
+        name = m.names[m.task[i]]
+        space = m.spaces[name]
+        expected = competence(normalised_distance(space, m.goal[i, : space.dim], m.outcomes[name][i]), learner.scale)
+        assert m.competence[i] == pytest.approx(float(expected), rel=1e-12, abs=1e-15)
 
 
 def test_best_means_of_one_goal_with_k_1_is_the_batched_answer():

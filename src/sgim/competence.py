@@ -17,8 +17,6 @@ win at equal distance.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .spaces import OutcomeSpace
@@ -28,18 +26,6 @@ def normalised_distance(space: OutcomeSpace, goal: np.ndarray, reached: np.ndarr
     """d between goal(s) and reached outcome(s) of ``space``, in unit-box units; NaN outcomes give sqrt(dim)."""
     d = np.linalg.norm(space.normalise(goal) - space.normalise(reached), axis=-1)
     return np.where(np.isnan(d), space.diagonal, d)
-
-
-def goal_competence(space: OutcomeSpace, goal: np.ndarray, reached: np.ndarray, scale: float) -> float:
-    """``float(competence(normalised_distance(space, goal, reached), scale))`` for one raw goal: the same
-    operations in the same order (the norm is ``np.linalg.norm``'s sqrt of ``np.add.reduce``), without the
-    calls around them (the per-episode path)."""
-    low, r = space.low, space.range
-    v = (goal - low) / r - (np.asarray(reached, dtype=float) - low) / r
-    d = math.sqrt(np.add.reduce(v * v))
-    if d != d:
-        d = space.diagonal
-    return float(np.exp(-d / scale))
 
 
 def raw_distance(space: OutcomeSpace, goal: np.ndarray, reached: np.ndarray) -> np.ndarray:

@@ -5,27 +5,36 @@ Update (line 6).  After each episode every region that observed something gets a
 goal w_g in the goal's task, and the region of the reached outcome w_r in every other task whose outcome
 changed (comp(w_r), line 4).  A point carries the episode's strategy and its progress sample
 
-    p(x) = C_after(x) - C_before(x) >= 0,    C(x) = exp(-d_nn(x) / kappa)
+    p(x) = max(0, c(x) - C_before(x)),    C(x) = exp(-d_nn(x) / kappa)
 
-the rise of the learner's competence at x: d_nn(x) is the distance from x to the nearest outcome reached in
-that space, before and after the episode (so p(w_g) = max(0, exp(-d(w_g, w_r) / kappa) - C_before(w_g)) and
-p(w_r) = 1 - C_before(w_r)).  The interest of a strategy in a region is its mean p over its last ``window``
-points there (:mod:`sgim.interest.region`): the paper's "derivative of the competence of the enclosed
-outcomes", measured on the same points before and after, so the differences between goals cancel.
-(Measured: windows of raw goal competences are at their noise level, see ``benchmarks/results/curriculum.md``.)
+the rise of the learner's competence at x: C(x) is its competence there, d_nn(x) the distance from x to
+the nearest outcome it has reached in that space (the least its best means can miss x by), before the
+episode; c(x) what the episode reached, exp(-d(w_g, w_r) / kappa) at the goal and 1 at w_r itself.  The
+interest of a strategy in a region is its mean p over its last ``window`` points there
+(:mod:`sgim.interest.region`): the paper's "derivative of the competence of the enclosed outcomes",
+measured on the same point before and after, so the differences between goals cancel.  Measured on
+IM-PB, Setup1 (``benchmarks/results/curriculum.md``): the progress of windows of raw goal competences,
+|mean of the newer half - mean of the older half| of 20, is that of the same windows shuffled (e.g. hand
+0.113 against 0.104), so it measured noise; the mean rise is exactly 0 where nothing is learned, and a
+region whose competences are i.i.d. sees its samples (the increments of a record) fade: 9e-6 against
+1.9e-3 for a trend of +0.002 per point after 200 points (``tests/test_interest.py``).
 
 Selection (line 1) mixes three modes, drawn each episode from the map's own generator:
 
 * with probability ``p_interest``: a (region, strategy) of any task in proportion to
-  ``interest / cost(strategy)``, and a goal uniform in the region;
+  ``interest * volume / cost(strategy)``, and a goal uniform in the region -- goals are drawn with a
+  density proportional to interest / cost, whatever the partition: a task or a strategy with more
+  points, hence more regions, gets no more weight (measured: weighting regions by interest alone gave
+  the hand, which every episode moves, 29 % of IM-PB's episodes and 4 to 5 times the regions of the
+  others; by interest x volume 21 %);
 * with probability ``p_random``: a (task, strategy) pair and a goal uniformly at random in the task's space;
 * with probability ``p_poor``: a (region, strategy) chosen by interest as above, and a goal near the worst
   competence of the strategy's recent points there (Gaussian noise ``poor_noise``).
 
 When every interest is zero the first and third modes fall back to the second.  Goals are in the task's
-normalised unit box.  Tasks can be added at any episode (CHIME's emerging tasks).  The weights
-``interest / cost`` of every (region, strategy) live in one array, rewritten one entry per update; a split
-zeroes the parent's entries and appends its children's.
+normalised unit box.  Tasks can be added at any episode (CHIME's emerging tasks).  The weights of every
+(region, strategy) live in one Fenwick tree, rewritten one entry per update; a split zeroes the parent's
+entries and appends its children's.
 """
 
 from __future__ import annotations
@@ -154,53 +163,89 @@ class InterestMap:
 
 class _Weights:
     """The selection weight ``interest * volume / cost`` (0 unless the interest is > 0) of every (leaf,
-    strategy), one slot each: a leaf's strategies hold consecutive slots from ``leaf.slot``; a split leaves its parent's
-    slots at 0 and appends its children's.  A draw picks a slot in proportion to its weight (one
-    ``rng.random()``)."""
-
-    _checkpoint_transient = ("_cdf",)   # a cache of the cumulative weights: None after a load
+    strategy), one slot each: a leaf's strategies hold consecutive slots from ``leaf.slot``; a split leaves
+    its parent's slots at 0 and appends its children's.  The weights are held in a Fenwick tree (prefix sums
+    in O(log n) per update and per draw, so a draw costs the same with 10^2 or 10^6 regions).  A draw picks a
+    slot in proportion to its weight (one ``rng.random()``)."""
 
     def __init__(self) -> None:
         self.owner: list[tuple[str, Region, int]] = []   # slot -> (task, leaf, strategy index)
         self.w = np.zeros(64)
+        self.sums = np.zeros(65)                         # Fenwick tree over w, 1-based
         self.n = 0
-        self._cdf: np.ndarray | None = None
+        self.positive = 0                                # slots of weight > 0
 
     def append(self, task: str, leaf: Region, costs: list[float]) -> None:
         """Give ``leaf`` one slot per strategy (of these costs)."""
         k = len(costs)
-        while self.n + k > len(self.w):
+        if self.n + k > len(self.w):
             self.w = np.concatenate([self.w, np.zeros(len(self.w))])
+            self._rebuild()
         leaf.slot = self.n
         for j, cost in enumerate(costs):
             self.owner.append((task, leaf, j))
             self._write(self.n + j, leaf, j, cost)
         self.n += k
-        self._cdf = None
+
+    def _rebuild(self) -> None:
+        """The Fenwick tree of ``w`` (after it grew)."""
+        sums = np.concatenate([[0.0], self.w])
+        size = len(sums)
+        for i in range(1, size):
+            j = i + (i & -i)
+            if j < size:
+                sums[j] += sums[i]
+        self.sums = sums
 
     def _write(self, i: int, leaf: Region, k: int, cost: float) -> None:
         interest = leaf.interest[k]
-        self.w[i] = interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0
+        value = interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0
+        old = float(self.w[i])
+        delta = value - old
+        if delta == 0.0:
+            return
+        self.positive += int(value > 0.0) - int(old > 0.0)
+        self.w[i] = value
+        sums, size = self.sums, len(self.sums)
+        j = i + 1
+        while j < size:
+            sums[j] += delta
+            j += j & -j
 
     def set(self, leaf: Region, k: int, cost: float) -> None:
         """Rewrite the weight of (``leaf``, strategy ``k``) after its interest changed."""
         self._write(leaf.slot + k, leaf, k, cost)
-        self._cdf = None
 
     def split(self, task: str, leaf: Region, children: tuple[Region, Region], costs: list[float]) -> None:
-        self.w[leaf.slot: leaf.slot + len(costs)] = 0.0
+        for j in range(len(costs)):
+            leaf.interest[j] = 0.0
+            self._write(leaf.slot + j, leaf, j, costs[j])
         for child in children:
             self.append(task, child, costs)
 
     def draw(self, rng: np.random.Generator) -> tuple[str, Region, int] | None:
         """A (task, leaf, strategy index) drawn in proportion to its weight, or None (no draw) when every
-        weight is 0."""
-        if self._cdf is None:
-            self._cdf = self.w[: self.n].cumsum()
-        total = self._cdf[-1] if self.n else 0.0
+        weight is 0: the first slot whose prefix sum exceeds u * total (u uniform in [0, 1))."""
+        if self.positive == 0:
+            return None
+        sums, size = self.sums, len(self.sums)
+        total, j = 0.0, size - 1
+        while j > 0:                       # prefix sum of every slot
+            total += sums[j]
+            j -= j & -j
         if not total > 0:
             return None
-        i = int(self._cdf.searchsorted(rng.random() * total, side="right"))
-        if i >= self.n:                       # rounding at the very top: the last slot of positive weight
-            i = int(np.flatnonzero(self.w[: self.n])[-1])
+        target = rng.random() * total
+        pos, step = 0, 1 << (size - 1).bit_length()
+        while step:                        # Fenwick descent: the largest pos with prefix(pos) <= target
+            nxt = pos + step
+            if nxt < size and sums[nxt] <= target:
+                pos = nxt
+                target -= sums[nxt]
+            step >>= 1
+        i = min(pos, self.n - 1)
+        while i < self.n - 1 and self.w[i] <= 0.0:   # rounding: never a slot of weight 0
+            i += 1
+        while self.w[i] <= 0.0:
+            i -= 1
         return self.owner[i]
