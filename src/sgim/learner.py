@@ -145,6 +145,7 @@ class Learner:
         self._goal_strategies = goal_strategies
         self._goalless = [s for s in strategies if not s.needs_goal]
         self._measures: dict[str, list[float]] = {s.name: [] for s in measured}
+        self._reached = {s.name: [t for t in self.tasks if s.applies_to(t)] for s in goal_strategies}   # comp(w_r)
         self._code = {s.name: kinds.index(s.kind) for s in strategies}
         self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
         self._task_code = {name: i for i, name in enumerate(self.memory.names)}
@@ -212,6 +213,9 @@ class Learner:
             self.tasks.append(task)
             self.interest.add_task(task, self.env.outcome_spaces[task].dim,
                                    [s.name for s in self._goal_strategies if s.applies_to(task)])
+            for s in self._goal_strategies:
+                if s.applies_to(task):
+                    self._reached[s.name].append(task)
 
     def select(self, n: int) -> list[tuple[Strategy, str | None, np.ndarray | None]]:
         """Alg. 1 line 1 for ``n`` episodes: (strategy, task, normalised goal) from the interest map as it
@@ -257,8 +261,8 @@ class Learner:
             raw_goals[j] = space.denormalise(goal)
             before = math.exp(-self.memory.index[task].nearest(goal)[0] / self.scale)
             points[j].append((strategy.name, task, goal, c, progress_sample(c, before)))
-            for k in imap.tasks:
-                if k != task and k in spaces and changed[k][j]:        # comp(w_r): every other space reached
+            for k in self._reached[strategy.name]:
+                if k != task and changed[k][j]:                        # comp(w_r): every other space reached
                     u = spaces[k].normalise(outcomes[k][j])
                     before = math.exp(-self.memory.index[k].nearest(u)[0] / self.scale)
                     points[j].append((strategy.name, k, u, 1.0, progress_sample(1.0, before)))

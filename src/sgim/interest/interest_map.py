@@ -165,13 +165,14 @@ class _Weights:
     """The selection weight ``interest * volume / cost`` (0 unless the interest is > 0) of every (leaf,
     strategy), one slot each: a leaf's strategies hold consecutive slots from ``leaf.slot``; a split leaves
     its parent's slots at 0 and appends its children's.  The weights are held in a Fenwick tree (prefix sums
-    in O(log n) per update and per draw, so a draw costs the same with 10^2 or 10^6 regions).  A draw picks a
-    slot in proportion to its weight (one ``rng.random()``)."""
+    in O(log n) per update and per draw, so a draw costs the same with 10^2 or 10^6 regions; plain lists,
+    whose items Python reads faster than an array's).  A draw picks a slot in proportion to its weight
+    (one ``rng.random()``)."""
 
     def __init__(self) -> None:
         self.owner: list[tuple[str, Region, int]] = []   # slot -> (task, leaf, strategy index)
-        self.w = np.zeros(64)
-        self.sums = np.zeros(65)                         # Fenwick tree over w, 1-based
+        self.w: list[float] = [0.0] * 64
+        self.sums: list[float] = [0.0] * 65             # Fenwick tree over w, 1-based
         self.n = 0
         self.positive = 0                                # slots of weight > 0
 
@@ -179,7 +180,7 @@ class _Weights:
         """Give ``leaf`` one slot per strategy (of these costs)."""
         k = len(costs)
         if self.n + k > len(self.w):
-            self.w = np.concatenate([self.w, np.zeros(len(self.w))])
+            self.w = self.w + [0.0] * len(self.w)
             self._rebuild()
         leaf.slot = self.n
         for j, cost in enumerate(costs):
@@ -189,7 +190,7 @@ class _Weights:
 
     def _rebuild(self) -> None:
         """The Fenwick tree of ``w`` (after it grew)."""
-        sums = np.concatenate([[0.0], self.w])
+        sums = [0.0] + list(self.w)
         size = len(sums)
         for i in range(1, size):
             j = i + (i & -i)
@@ -200,12 +201,12 @@ class _Weights:
     def _write(self, i: int, leaf: Region, k: int, cost: float) -> None:
         interest = leaf.interest[k]
         value = interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0
-        old = float(self.w[i])
-        delta = value - old
-        if delta == 0.0:
+        old = self.w[i]
+        if value == old:
             return
-        self.positive += int(value > 0.0) - int(old > 0.0)
+        self.positive += (value > 0.0) - (old > 0.0)
         self.w[i] = value
+        delta = value - old
         sums, size = self.sums, len(self.sums)
         j = i + 1
         while j < size:
@@ -233,8 +234,6 @@ class _Weights:
         while j > 0:                       # prefix sum of every slot
             total += sums[j]
             j -= j & -j
-        if not total > 0:
-            return None
         target = rng.random() * total
         pos, step = 0, 1 << (size - 1).bit_length()
         while step:                        # Fenwick descent: the largest pos with prefix(pos) <= target
@@ -243,9 +242,9 @@ class _Weights:
                 pos = nxt
                 target -= sums[nxt]
             step >>= 1
-        i = min(pos, self.n - 1)
-        while i < self.n - 1 and self.w[i] <= 0.0:   # rounding: never a slot of weight 0
+        w, i = self.w, min(pos, self.n - 1)
+        while i < self.n - 1 and w[i] <= 0.0:   # rounding: never a slot of weight 0
             i += 1
-        while self.w[i] <= 0.0:
+        while w[i] <= 0.0:
             i -= 1
         return self.owner[i]

@@ -88,7 +88,9 @@ class Region:
         self.interest[strategy] = abs(sum(recent) / len(recent))
 
     def best_cut(self, window: int, candidate_cuts: int) -> tuple[int, float]:
-        """(dimension, value) of the best split (see the module docstring)."""
+        """(dimension, value) of the best split (see the module docstring).  Per dimension, every candidate
+        cut at once: the last ``window`` points of a side are those whose rank from the end among the
+        side's points is below ``window``."""
         g = np.asarray(self.points)
         p = np.asarray(self.samples)
         n = len(p)
@@ -96,15 +98,22 @@ class Region:
         qs = np.linspace(0, 1, candidate_cuts + 2)[1:-1]
         for j in range(g.shape[1]):
             col = g[:, j]
-            for v in np.unique(np.quantile(col, qs)).tolist():
-                left = col < v
-                nl = int(np.count_nonzero(left))
-                if nl == 0 or nl == n:
-                    continue
-                s = split_score(nl, n - nl, window_progress(p[left][-window:].tolist(), window),
-                                window_progress(p[~left][-window:].tolist(), window))
-                if s > best:
-                    best, cut = s, (j, v)
+            values = np.unique(np.quantile(col, qs))
+            left = col[None, :] < values[:, None]                      # (cuts, n)
+            nl = left.sum(axis=1)
+            valid = (nl > 0) & (nl < n)
+            if not valid.any():
+                continue
+            scores = np.zeros(len(values))
+            sides = []
+            for side in (left, ~left):
+                recent = side & (np.cumsum(side[:, ::-1], axis=1)[:, ::-1] <= window)
+                count = recent.sum(axis=1)
+                sides.append(np.abs((recent * p).sum(axis=1) / np.maximum(count, 1)))
+            scores[valid] = nl[valid] * (n - nl[valid]) * np.abs(sides[0][valid] - sides[1][valid])
+            i = int(np.argmax(scores))
+            if scores[i] > best:
+                best, cut = float(scores[i]), (j, float(values[i]))
         if cut is None:
             j = int(np.argmax(self.hi - self.lo))
             v = float(np.median(g[:, j]))
@@ -129,8 +138,16 @@ class Region:
         lo_right[j] = v
         k = len(self.interest)
         left, right = Region(self.lo, hi_left, k), Region(lo_right, self.hi, k)
-        for u, s, c, p, is_left in zip(self.points, self.strategies, self.competences, self.samples, side.tolist()):
-            (left if is_left else right).add(u, s, c, p, window)
+        for child, mine in ((left, side.tolist()), (right, (~side).tolist())):
+            child.points = [u for u, m in zip(self.points, mine) if m]
+            child.strategies = [s for s, m in zip(self.strategies, mine) if m]
+            child.competences = [c for c, m in zip(self.competences, mine) if m]
+            child.samples = [p for p, m in zip(self.samples, mine) if m]
+            for s, p in zip(child.strategies, child.samples):      # what adding them one by one leaves
+                child.by_strategy[s].append(p)
+            for s, recent in enumerate(child.by_strategy):
+                del recent[: -window]
+                child.interest[s] = abs(sum(recent) / len(recent)) if recent else 0.0
         self.split_dim, self.split_value, self.children = j, v, (left, right)
         self.points, self.strategies, self.competences, self.samples = [], [], [], []
         self.by_strategy = [[] for _ in range(k)]

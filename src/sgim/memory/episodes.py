@@ -118,13 +118,14 @@ class Memory:
                 u = space.normalise(outcomes[k])
                 self.index[k].add(u, i)
                 if procedure is not None:
-                    self._index_credit(k, u, i)
+                    self._index_credit(k, u, i, procedure)
         self.n += 1
         return i
 
-    def _index_credit(self, space: str, u: np.ndarray, i: int) -> None:
-        """Put episode ``i`` (outcome ``u`` in ``space``) in the procedure indexes when a procedure is credited."""
-        credited = self.credit(i, space)
+    def _index_credit(self, space: str, u: np.ndarray, i: int, procedure: Procedure) -> None:
+        """Put episode ``i`` (outcome ``u`` in ``space``, run through ``procedure``) in the procedure indexes
+        when a procedure of its tree is credited with it."""
+        credited = procedure if space not in procedure.spaces else self.credit(i, space)
         if credited is not None:
             self.procedure_index[space].add(u, i)
             key = (space, credited.spaces)
@@ -161,23 +162,21 @@ class Memory:
         """The procedure of episode ``i``'s tree credited with its outcome in ``space`` (see the module
         docstring), or None (a plain action, or no node decomposes ``space`` into other spaces)."""
         code = self._space_code[space]
-        table, row = (self.procedure_spaces, self.procedure_goals, self.subgoal_means), int(i)
+        nested, row = False, int(i)
         for _ in range(64):   # a tree is finite; the bound only guards against a corrupted memory
-            codes = table[0][row]
-            codes = codes[codes >= 0]
-            if codes.size == 0:
+            codes = (self.nested_spaces if nested else self.procedure_spaces)[row].tolist()
+            length = sum(c >= 0 for c in codes)
+            if length == 0:
                 return None
-            hits = np.flatnonzero(codes == code)
-            if hits.size == 0:
-                names = tuple(self.names[c] for c in codes)
-                return Procedure(names, tuple(table[1][row, j, : self.spaces[n].dim].copy() for j, n in enumerate(names)))
-            child = int(table[2][row, hits[-1]])
-            if child >= 0:
-                table, row = (self.procedure_spaces, self.procedure_goals, self.subgoal_means), child
-            elif child <= -2:
-                table, row = (self.nested_spaces, self.nested_goals, self.nested_means), -2 - child
-            else:
+            if code not in codes[:length]:
+                goals = self.nested_goals if nested else self.procedure_goals
+                names = tuple(self.names[c] for c in codes[:length])
+                return Procedure(names, tuple(goals[row, j, : self.spaces[n].dim].copy() for j, n in enumerate(names)))
+            last = length - 1 - codes[:length][::-1].index(code)
+            child = int((self.nested_means if nested else self.subgoal_means)[row, last])
+            if child == -1:
                 return None
+            nested, row = child <= -2, (-2 - child if child <= -2 else child)
         return None
 
     def add_many(self, actions: list[np.ndarray], outcomes: dict[str, np.ndarray], changed: dict[str, np.ndarray], *,
@@ -227,7 +226,7 @@ class Memory:
                 self.index[k].add_many(u, i0 + where)
                 for r, j in enumerate(where.tolist()):
                     if procedure[j] is not None:
-                        self._index_credit(k, u[r], i0 + j)
+                        self._index_credit(k, u[r], i0 + j, procedure[j])
         self.n += m
         return range(i0, i0 + m)
 
@@ -280,13 +279,12 @@ class Memory:
             found = self._best_mean_one(space, goals_u, gamma, max_primitives)
             if found[0][0] >= 0 or max_primitives is None or len(self.index[space]) <= 1:
                 return found
-        goals = np.atleast_2d(goals_u)
-        best, cost, dist = self._best_of_nearest(space, goals, k, gamma, max_primitives)
+        best, cost, dist = self._best_of_nearest(space, goals_u, k, gamma, max_primitives)   # one goal: its own path
         missing = np.flatnonzero(best < 0)
         kk = k
         while missing.size and max_primitives is not None and kk < len(self.index[space]):
             kk *= 4
-            b, c, d = self._best_of_nearest(space, goals[missing], kk, gamma, max_primitives)
+            b, c, d = self._best_of_nearest(space, np.atleast_2d(goals_u)[missing], kk, gamma, max_primitives)
             best[missing], cost[missing], dist[missing] = b, c, d
             missing = missing[b < 0]
         return best, cost, dist

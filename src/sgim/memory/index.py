@@ -19,7 +19,7 @@ from scipy.spatial import cKDTree
 class NNIndex:
     """Exact k-nearest-neighbour index of points in R^dim, each with an integer id."""
 
-    _checkpoint_transient = ("tree",)   # a checkpoint drops the cKDTree; _checkpoint_restore rebuilds it
+    _checkpoint_transient = ("tree", "_last")   # a checkpoint drops the cKDTree (rebuilt by _checkpoint_restore)
 
     def __init__(self, dim: int, capacity: int = 1024, min_buffer: int = 256) -> None:
         self.dim = int(dim)
@@ -29,6 +29,7 @@ class NNIndex:
         self.n_tree = 0
         self.tree: cKDTree | None = None
         self.min_buffer = int(min_buffer)
+        self._last: tuple | None = None   # (n, query bytes, distance, id) of the last single query's nearest
 
     def __len__(self) -> int:
         return self.n
@@ -176,4 +177,6 @@ class NNIndex:
             d = np.concatenate([np.atleast_1d(dt), d])
             i = np.concatenate([np.atleast_1d(it), i])
         order = np.argsort(d, kind="stable")[:k]
-        return d[order], self.ids[i[order]]
+        d, ids = d[order], self.ids[i[order]]
+        self._last = (self.n, x.tobytes(), float(d[0]), int(ids[0]))
+        return d, ids
