@@ -32,7 +32,7 @@ PARTS = [
     ("training: memory (columns, NN indexes)", "memory/episodes.py", ("add",), "learner.py"),
     ("training: interest map (select, update, split)", "interest/interest_map.py", ("select", "update"), "learner.py"),
     ("evaluation (600 test goals, 26 times)", "evaluation/evaluate.py", ("evaluate",), None),
-    ("checkpoints", "experiments/checkpoint.py", ("write",), "experiments/run.py"),
+    ("checkpoints", "store/checkpoint.py", ("write",), "experiments/run.py"),
     ("results files and figures", "experiments/run.py", ("_write_results",), None),
 ]
 
@@ -70,6 +70,8 @@ def main() -> None:
     parser.add_argument("--algo", default="sgim-pb")
     parser.add_argument("--episodes", type=int, default=25000)
     parser.add_argument("--eval-every", type=int, default=1000)
+    parser.add_argument("--output", default=str(HERE / "results" / "full_run.md"),
+                        help="results file (to compare two checkouts in one sitting, one file each)")
     a = parser.parse_args()
     load_before = os.getloadavg()
     wall, cpu_s = run_once(a.algo, a.episodes, a.eval_every)
@@ -97,7 +99,11 @@ def main() -> None:
     ]
     for name, t in sorted(parts.items(), key=lambda kv: -kv[1]):
         lines.append(f"| {name} | {100 * t / total:.1f} % |")
-    out = HERE / "results" / "full_run.md"
+    import sgim
+
+    lines.insert(3, f"sgim: `{Path(sgim.__file__).parent}`")
+    lines.insert(4, "")
+    out = Path(a.output)
     out.write_text("\n".join(lines) + "\n")
     print(out.read_text())
 

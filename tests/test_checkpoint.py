@@ -348,7 +348,7 @@ def test_a_checkpoint_of_an_older_layout_is_refused_in_one_line():
         ck.decode(tree, arrays)
     assert "\n" not in str(e.value)
     tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
-    text = json.dumps(tree).replace('"samples":', '"goals":', 1)
+    text = json.dumps(tree).replace('"rows":', '"goals":', 1)
     with pytest.raises(ck.CheckpointError, match="has no attribute 'goals' in this sgim") as e:
         ck.decode(json.loads(text), arrays)
     assert "\n" not in str(e.value)

@@ -56,7 +56,7 @@ def test_split_separates_progressing_from_flat_part():
     left, right = region.split(window=20, candidate_cuts=19)
     assert min(left.interest) > max(right.interest) == 0.0
     assert len(left.points) + len(right.points) == 60
-    assert left.strategies == [s for u, s in zip(left.points, left.strategies)]
+    assert left.n + right.n == 60 and (left.points[:, 0] < 0.45).all() and (right.points[:, 0] >= 0.2).all()
     assert region.leaf_for(np.array([0.1, 0.5])) is left
 
 
@@ -125,7 +125,7 @@ def test_every_point_counts_for_its_own_strategy_only():
     im = _map({"s": 1.0, "t": 1.0})
     im.add_task("a", 1, ["s"])
     im.update("t", "a", np.array([0.5]), 1.0, 0.9)          # not offered for a: ignored
-    assert im.tasks["a"].root.points == []
+    assert im.tasks["a"].root.n == 0
     im.update("s", "a", np.array([0.5]), 1.0, 0.9)
     assert im.tasks["a"].root.interest == [pytest.approx(0.9)]
 

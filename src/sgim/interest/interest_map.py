@@ -95,6 +95,20 @@ class InterestMap:
         self.pairs: list[tuple[str, str]] = []   # every (task, strategy) offered, in insertion order
         self.weights = _Weights()
 
+    def _checkpoint_restore(self) -> None:
+        """After a checkpoint is loaded: which slot of the selection weights is whose, rebuilt from the
+        regions (the weights themselves are saved)."""
+        owner: list = [None] * self.weights.n
+        for task, part in self.tasks.items():
+            stack = [part.root]
+            while stack:
+                region = stack.pop()
+                for j in range(region.n_strategies):
+                    owner[region.slot + j] = (task, region, j)
+                if region.children is not None:
+                    stack.extend(region.children)
+        self.weights.owner = owner
+
     @property
     def dims(self) -> dict[str, int]:
         return {t: p.dim for t, p in self.tasks.items()}
@@ -125,7 +139,7 @@ class InterestMap:
             pick = self.weights.draw(self.rng)
             if pick is not None:
                 task, leaf, k = pick
-                if mode == 0 or not leaf.points:
+                if mode == 0 or leaf.n == 0:
                     goal = leaf.lo + self.rng.random(leaf.lo.size) * (leaf.hi - leaf.lo)
                 else:
                     goal = self._near_worst(leaf, k)
@@ -136,9 +150,10 @@ class InterestMap:
     def _near_worst(self, leaf: Region, k: int) -> np.ndarray:
         """A goal near the worst competence among strategy ``k``'s last ``window`` points of the leaf (the
         "poor" mode; the leaf's last points when the strategy has none there)."""
-        mine = [i for i in range(len(leaf.points) - 1, -1, -1) if leaf.strategies[i] == k][: self.window]
-        recent = mine or list(range(max(0, len(leaf.points) - self.window), len(leaf.points)))
-        worst = leaf.points[min(recent, key=lambda i: leaf.competences[i])]
+        strategies, competences = leaf.strategies.tolist(), leaf.competences.tolist()
+        mine = [i for i in range(leaf.n - 1, -1, -1) if strategies[i] == k][: self.window]
+        recent = mine or list(range(max(0, leaf.n - self.window), leaf.n))
+        worst = leaf.points[min(recent, key=lambda i: competences[i])]
         return np.clip(worst + self.rng.normal(0.0, self.poor_noise, worst.size), leaf.lo, leaf.hi)
 
     # ------------------------------------------------------------------ update
@@ -153,7 +168,7 @@ class InterestMap:
         leaf = part.root.leaf_for(point.tolist())   # Python floats: the descent compares them faster
         leaf.add(point, k, competence, sample, self.window)
         self.weights.set(leaf, k, self.costs[strategy])
-        if len(leaf.points) > self.split_threshold:
+        if leaf.n > self.split_threshold:
             children = leaf.split(self.window, self.candidate_cuts)
             if children is not None:
                 part.leaves.remove(leaf)
@@ -165,14 +180,15 @@ class _Weights:
     """The selection weight ``interest * volume / cost`` (0 unless the interest is > 0) of every (leaf,
     strategy), one slot each: a leaf's strategies hold consecutive slots from ``leaf.slot``; a split leaves
     its parent's slots at 0 and appends its children's.  The weights are held in a Fenwick tree (prefix sums
-    in O(log n) per update and per draw, so a draw costs the same with 10^2 or 10^6 regions; plain lists,
-    whose items Python reads faster than an array's).  A draw picks a slot in proportion to its weight
-    (one ``rng.random()``)."""
+    in O(log n) per update and per draw, so a draw costs the same with 10^2 or 10^6 regions).  A draw picks
+    a slot in proportion to its weight (one ``rng.random()``)."""
+
+    _checkpoint_transient = ("owner",)   # rebuilt from the regions by InterestMap._checkpoint_restore
 
     def __init__(self) -> None:
         self.owner: list[tuple[str, Region, int]] = []   # slot -> (task, leaf, strategy index)
-        self.w: list[float] = [0.0] * 64
-        self.sums: list[float] = [0.0] * 65             # Fenwick tree over w, 1-based
+        self.w = np.zeros(64)
+        self.sums = np.zeros(65)                         # Fenwick tree over w, 1-based
         self.n = 0
         self.positive = 0                                # slots of weight > 0
 
@@ -180,7 +196,7 @@ class _Weights:
         """Give ``leaf`` one slot per strategy (of these costs)."""
         k = len(costs)
         if self.n + k > len(self.w):
-            self.w = self.w + [0.0] * len(self.w)
+            self.w = np.concatenate([self.w, np.zeros(len(self.w))])
             self._rebuild()
         leaf.slot = self.n
         for j, cost in enumerate(costs):
@@ -190,18 +206,18 @@ class _Weights:
 
     def _rebuild(self) -> None:
         """The Fenwick tree of ``w`` (after it grew)."""
-        sums = [0.0] + list(self.w)
+        sums = [0.0] + self.w.tolist()
         size = len(sums)
         for i in range(1, size):
             j = i + (i & -i)
             if j < size:
                 sums[j] += sums[i]
-        self.sums = sums
+        self.sums = np.array(sums)
 
     def _write(self, i: int, leaf: Region, k: int, cost: float) -> None:
         interest = leaf.interest[k]
         value = interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0
-        old = self.w[i]
+        old = float(self.w[i])
         if value == old:
             return
         self.positive += (value > 0.0) - (old > 0.0)
@@ -210,7 +226,7 @@ class _Weights:
         sums, size = self.sums, len(self.sums)
         j = i + 1
         while j < size:
-            sums[j] += delta
+            sums[j] = float(sums[j]) + delta
             j += j & -j
 
     def set(self, leaf: Region, k: int, cost: float) -> None:
@@ -238,9 +254,9 @@ class _Weights:
         pos, step = 0, 1 << (size - 1).bit_length()
         while step:                        # Fenwick descent: the largest pos with prefix(pos) <= target
             nxt = pos + step
-            if nxt < size and sums[nxt] <= target:
+            if nxt < size and float(sums[nxt]) <= target:
                 pos = nxt
-                target -= sums[nxt]
+                target -= float(sums[nxt])
             step >>= 1
         w, i = self.w, min(pos, self.n - 1)
         while i < self.n - 1 and w[i] <= 0.0:   # rounding: never a slot of weight 0

@@ -45,25 +45,41 @@ def split_score(n_left: int, n_right: int, progress_left: float, progress_right:
 
 class Region:
     """A box [lo, hi] of the unit cube with its points, their strategies, competences and progress samples
-    (time-ordered), and per strategy the interest of its last ``window`` points."""
+    (time-ordered rows of one array: point coordinates, strategy, competence, sample), and per strategy the
+    interest of its last ``window`` points."""
 
-    __slots__ = ("lo", "hi", "volume", "points", "strategies", "competences", "samples", "by_strategy", "interest",
-                 "split_dim", "split_value", "children", "slot")
+    __slots__ = ("lo", "hi", "volume", "rows", "n", "n_strategies", "by_strategy", "interest", "split_dim",
+                 "split_value", "children", "slot")
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, n_strategies: int) -> None:
         self.lo = np.asarray(lo, dtype=float)
         self.hi = np.asarray(hi, dtype=float)
         self.volume = float(np.prod(self.hi - self.lo))
-        self.points: list[np.ndarray] = []
-        self.strategies: list[int] = []
-        self.competences: list[float] = []
-        self.samples: list[float] = []
+        self.rows = np.zeros((8, self.lo.size + 3))
+        self.n = 0
+        self.n_strategies = int(n_strategies)
         self.by_strategy: list[list[float]] = [[] for _ in range(n_strategies)]   # recent samples per strategy
         self.interest = [0.0] * n_strategies
         self.split_dim = -1
         self.split_value = np.nan
         self.children: tuple[Region, Region] | None = None
         self.slot = -1   # the interest map's first selection weight of this region (see InterestMap)
+
+    @property
+    def points(self) -> np.ndarray:
+        return self.rows[: self.n, : self.lo.size]
+
+    @property
+    def strategies(self) -> np.ndarray:
+        return self.rows[: self.n, self.lo.size].astype(int)
+
+    @property
+    def competences(self) -> np.ndarray:
+        return self.rows[: self.n, self.lo.size + 1]
+
+    @property
+    def samples(self) -> np.ndarray:
+        return self.rows[: self.n, self.lo.size + 2]
 
     @property
     def is_leaf(self) -> bool:
@@ -77,22 +93,36 @@ class Region:
 
     def add(self, u: np.ndarray, strategy: int, competence: float, sample: float, window: int) -> None:
         """Record a point of ``strategy`` and update that strategy's interest."""
-        self.points.append(u)
-        self.strategies.append(strategy)
-        self.competences.append(competence)
-        self.samples.append(sample)
+        if self.n == len(self.rows):
+            self.rows = np.concatenate([self.rows, np.zeros_like(self.rows)])
+        row = self.rows[self.n]
+        d = self.lo.size
+        row[:d] = u
+        row[d], row[d + 1], row[d + 2] = strategy, competence, sample
+        self.n += 1
         recent = self.by_strategy[strategy]
         recent.append(sample)
         if len(recent) > window:
             del recent[0]
         self.interest[strategy] = abs(sum(recent) / len(recent))
 
+    def rebuild(self, window: int) -> None:
+        """Each strategy's recent samples and interest from the rows: what adding them one by one leaves."""
+        d = self.lo.size
+        self.by_strategy = [[] for _ in range(self.n_strategies)]
+        for s, p in zip(self.rows[: self.n, d].astype(int).tolist(), self.rows[: self.n, d + 2].tolist()):
+            self.by_strategy[s].append(p)
+        self.interest = [0.0] * self.n_strategies
+        for s, recent in enumerate(self.by_strategy):
+            del recent[: -window]
+            self.interest[s] = abs(sum(recent) / len(recent)) if recent else 0.0
+
     def best_cut(self, window: int, candidate_cuts: int) -> tuple[int, float]:
         """(dimension, value) of the best split (see the module docstring).  Per dimension, every candidate
         cut at once: the last ``window`` points of a side are those whose rank from the end among the
         side's points is below ``window``."""
-        g = np.asarray(self.points)
-        p = np.asarray(self.samples)
+        g = self.points
+        p = self.samples
         n = len(p)
         best, cut = 0.0, None
         qs = np.linspace(0, 1, candidate_cuts + 2)[1:-1]
@@ -126,11 +156,11 @@ class Region:
         """Split in two by :meth:`best_cut`, each child with its side's points in time order; None (and the
         oldest points dropped) when all points coincide."""
         j, v = self.best_cut(window, candidate_cuts)
-        side = np.asarray(self.points)[:, j] < v
+        side = self.points[:, j] < v
         if side.all() or not side.any():
-            keep = max(window, len(self.points) // 2)
-            for name in ("points", "strategies", "competences", "samples"):
-                setattr(self, name, getattr(self, name)[-keep:])
+            keep = max(window, self.n // 2)
+            self.rows = self.rows[self.n - min(keep, self.n): self.n].copy()
+            self.n = len(self.rows)
             return None
         hi_left = self.hi.copy()
         hi_left[j] = v
@@ -138,18 +168,13 @@ class Region:
         lo_right[j] = v
         k = len(self.interest)
         left, right = Region(self.lo, hi_left, k), Region(lo_right, self.hi, k)
-        for child, mine in ((left, side.tolist()), (right, (~side).tolist())):
-            child.points = [u for u, m in zip(self.points, mine) if m]
-            child.strategies = [s for s, m in zip(self.strategies, mine) if m]
-            child.competences = [c for c, m in zip(self.competences, mine) if m]
-            child.samples = [p for p, m in zip(self.samples, mine) if m]
-            for s, p in zip(child.strategies, child.samples):      # what adding them one by one leaves
-                child.by_strategy[s].append(p)
-            for s, recent in enumerate(child.by_strategy):
-                del recent[: -window]
-                child.interest[s] = abs(sum(recent) / len(recent)) if recent else 0.0
+        d = self.lo.size
+        for child, mine in ((left, side), (right, ~side)):
+            child.rows = self.rows[: self.n][mine]
+            child.n = len(child.rows)
+            child.rebuild(window)
         self.split_dim, self.split_value, self.children = j, v, (left, right)
-        self.points, self.strategies, self.competences, self.samples = [], [], [], []
+        self.rows, self.n = np.zeros((0, d + 3)), 0
         self.by_strategy = [[] for _ in range(k)]
         self.interest = [0.0] * k
         return left, right
