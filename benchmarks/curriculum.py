@@ -69,7 +69,7 @@ def interest_windows(imap, rng) -> dict:
     for part in imap.tasks.values():
         for leaf in part.leaves:
             for k in range(len(part.strategies)):
-                if len(leaf.by_strategy[k]) >= WINDOW:
+                if leaf.counts[k] >= WINDOW:
                     values.append(leaf.interest[k])
     out.update(windows=len(values), mean_interest=float(np.mean(values)) if values else 0.0,
                positive=float(np.mean(np.asarray(values) > 0)) if values else 0.0)

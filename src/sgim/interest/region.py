@@ -48,7 +48,7 @@ class Region:
     (time-ordered rows of one array: point coordinates, strategy, competence, sample), and per strategy the
     interest of its last ``window`` points."""
 
-    __slots__ = ("lo", "hi", "volume", "rows", "n", "n_strategies", "by_strategy", "interest", "split_dim",
+    __slots__ = ("lo", "hi", "volume", "rows", "n", "n_strategies", "recent", "counts", "interest", "split_dim",
                  "split_value", "children", "slot")
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, n_strategies: int) -> None:
@@ -58,7 +58,8 @@ class Region:
         self.rows = np.zeros((8, self.lo.size + 3))
         self.n = 0
         self.n_strategies = int(n_strategies)
-        self.by_strategy: list[list[float]] = [[] for _ in range(n_strategies)]   # recent samples per strategy
+        self.recent = np.zeros((n_strategies, 0))   # per strategy its last `window` samples, oldest first ...
+        self.counts = [0] * n_strategies               # ... in its first counts[s] columns
         self.interest = [0.0] * n_strategies
         self.split_dim = -1
         self.split_value = np.nan
@@ -100,22 +101,31 @@ class Region:
         row[:d] = u
         row[d], row[d + 1], row[d + 2] = strategy, competence, sample
         self.n += 1
-        recent = self.by_strategy[strategy]
-        recent.append(sample)
-        if len(recent) > window:
-            del recent[0]
-        self.interest[strategy] = abs(sum(recent) / len(recent))
+        self._push(strategy, sample, window)
+
+    def _push(self, strategy: int, sample: float, window: int) -> None:
+        """Append to the strategy's last ``window`` samples and update its interest (the mean, summed in order)."""
+        recent = self.recent
+        if recent.shape[1] != window:
+            recent = self.recent = np.zeros((self.n_strategies, window))
+        c = self.counts[strategy]
+        row = recent[strategy]
+        if c < window:
+            row[c] = sample
+            c = self.counts[strategy] = c + 1
+        else:
+            row[:-1] = row[1:]
+            row[-1] = sample
+        self.interest[strategy] = abs(sum(row[:c].tolist()) / c)
 
     def rebuild(self, window: int) -> None:
         """Each strategy's recent samples and interest from the rows: what adding them one by one leaves."""
         d = self.lo.size
-        self.by_strategy = [[] for _ in range(self.n_strategies)]
-        for s, p in zip(self.rows[: self.n, d].astype(int).tolist(), self.rows[: self.n, d + 2].tolist()):
-            self.by_strategy[s].append(p)
+        self.recent = np.zeros((self.n_strategies, window))
+        self.counts = [0] * self.n_strategies
         self.interest = [0.0] * self.n_strategies
-        for s, recent in enumerate(self.by_strategy):
-            del recent[: -window]
-            self.interest[s] = abs(sum(recent) / len(recent)) if recent else 0.0
+        for s, p in zip(self.rows[: self.n, d].astype(int).tolist(), self.rows[: self.n, d + 2].tolist()):
+            self._push(s, p, window)
 
     def best_cut(self, window: int, candidate_cuts: int) -> tuple[int, float]:
         """(dimension, value) of the best split (see the module docstring).  Per dimension, every candidate
@@ -175,6 +185,6 @@ class Region:
             child.rebuild(window)
         self.split_dim, self.split_value, self.children = j, v, (left, right)
         self.rows, self.n = np.zeros((0, d + 3)), 0
-        self.by_strategy = [[] for _ in range(k)]
+        self.recent, self.counts = np.zeros((k, 0)), [0] * k
         self.interest = [0.0] * k
         return left, right
