@@ -86,10 +86,10 @@ def data_counts(store, env) -> dict:
     cylinder radius + 2 u of (so it was pushed by the other cylinder: a proxy), and changed the button."""
     n = store.n
     before, after = store.before, store.after
-    moved = {k: np.abs(after[k][:n] - before[k][:n]).max(axis=1) > env.tolerance for k in ("robot",) + OBJECTS}
+    moved = {k: np.abs(after[k][:n] - before[k][:n]).max(axis=1) > env.change_tolerance for k in ("robot",) + OBJECTS}
     a, b = before["robot"][:n], after["robot"][:n]
     ab = b - a
-    reach = env.physics.robot_radius + env._params["cylinder_radius"][1] + 2.0
+    reach = env.physics.robot_radius + env.parameters()["cylinder_radius"][1] + 2.0
     away = {}
     for k in OBJECTS:
         c = before[k][:n]

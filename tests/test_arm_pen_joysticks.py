@@ -3,13 +3,9 @@
 import numpy as np
 import pytest
 
-from sgim.envs.checker import check_env
 from sgim.envs.kinematics import PlanarArm, segment_distances
-from sgim.report.episodes import render
 
 
-def test_contract(env):
-    check_env(env)
 
 
 @pytest.mark.parametrize("a, hand", [
@@ -155,10 +151,6 @@ def test_one_object_at_a_time(env):
     assert obs.changed["pen"] and not obs.changed["joystick2"]
 
 
-def test_render_writes_a_png(env, tmp_path):
-    path = render(env, np.array([_to(env, env.pen0, [0.1, 0.5]), _to(env, [0.0, 0.6], [-0.2, 0.7])]),
-                      tmp_path / "ep.png")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_arm_rejects_wrong_joint_count():

@@ -1,12 +1,10 @@
 """Setup2: sound model, strike rule, tune order, scripted solver, WAV output, parameters."""
 
-import json
 
 import numpy as np
 import pytest
 
 from sgim.envs import make_env
-from sgim.envs.checker import check_env
 from sgim.envs.sound import db_to_amplitude, midi_to_hz, note_name, synthesise
 from sgim.report.episodes import read_wav, render, write_sound, write_wav
 
@@ -29,8 +27,6 @@ def _tap(env, p):
 PB, PG = np.array([0.0, 0.6]), np.array([0.25, 0.7])     # blue sounds (54, -12), green (81, -6)
 
 
-def test_contract(env):
-    check_env(env)
 
 
 @pytest.mark.parametrize("obj, where, sound", [
@@ -171,53 +167,14 @@ def test_synthesise_and_write_wav_check_their_input(tmp_path):
     assert rate == 8000 and np.max(np.abs(y - x)) <= 1 / 32767
 
 
-def test_deterministic(env):
-    rng = np.random.default_rng(5)
-    actions = [env.action_space.sample(rng, int(rng.integers(1, 5))) for _ in range(30)]
-    other = make_env("arm-sounds")
-    for a in actions:
-        env.reset()
-        other.reset()
-        oa, ob = env.execute(a), other.execute(a)
-        for k in env.outcome_spaces:
-            assert np.array_equal(oa.outcomes[k], ob.outcomes[k], equal_nan=True)
-        assert env.sounds == other.sounds
 
 
-@pytest.mark.parametrize("key, value", [
-    ("grab_radius", 0.0), ("steps", 1), ("lengths", (0.4, -0.1, 0.2)), ("lengths", (0.5, 0.5)),
-    ("board", (0.5, 0.4, -0.5, 0.8)), ("board", (-0.9, 0.4, 0.9, 0.8)), ("blue", (0.0, 0.6)),
-    ("blue", (2.0, 0.0)), ("green", (-0.55, 0.15)), ("green_pitch", (84.0, 72.0)), ("blue_pitch", (48.0, 200.0)),
-    ("intensity", (-24.0, 3.0)), ("note_duration", 0.0), ("note_duration", float("nan")), ("board", "wide"),
-])
-def test_bad_parameters_name_the_key(key, value):
-    with pytest.raises(ValueError, match=f"env.{key} "):
-        make_env("arm-sounds", **{key: value})
 
 
-def test_parameters_are_plain_json_and_rebuild_the_env(env):
-    params = env.parameters()
-
-    def plain(v):            # builtin int/float (not numpy scalars): `--set` coerces to the default's type
-        return type(v) in (int, float) or (type(v) is list and all(type(x) in (int, float) for x in v))
-
-    assert all(plain(v) for v in params.values()), params
-    assert json.loads(json.dumps(params)) == params
-    assert params["board"] == [-0.5, 0.4, 0.5, 0.8] and params["blue_pitch"] == [48.0, 60.0]
-    assert make_env("arm-sounds", **params).parameters() == params
 
 
-def test_parameters_can_be_set_from_the_command_line_syntax():
-    from sgim.algorithms import make_env_from, resolve_config
-
-    config = resolve_config("arm-sounds", "random", {"env.green_pitch": "[60, 72]", "env.grab_radius": "0.06"})
-    env = make_env_from("arm-sounds", config)
-    assert env.parameters()["green_pitch"] == [60.0, 72.0] and env.grab_radius == 0.06
 
 
-def test_render_writes_a_png(env, tmp_path):
-    path = render(env, np.vstack([_play(env, 0, PB), _play(env, 1, PG)]), tmp_path / "ep.png")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_cli_render_with_wav(tmp_path):

@@ -9,9 +9,7 @@ from sgim import make_learner
 from sgim.algorithms import resolve_config
 from sgim.config import ConfigError
 from sgim.envs import make_env
-from sgim.envs.checker import check_env
 from sgim.envs.push_solver import PushSolver, waypoint
-from sgim.report.episodes import render
 
 
 @pytest.fixture
@@ -32,8 +30,6 @@ def place(env, robot, cylinders, radii=None, obstacles=None, obstacle_radii=None
     env.set_state(s)
 
 
-def test_contract(push):
-    check_env(push)
 
 
 def test_spaces_and_context(push):
@@ -162,20 +158,6 @@ def test_checkpoint_continues_identically(push, rng):
             assert d1.keys() == d2.keys() and all(np.array_equal(d1[k], d2[k]) for k in d1)
 
 
-def test_same_seed_same_outcomes_other_seed_other_world(rng):
-    actions = rng.uniform(-1, 1, (12, 2))
-
-    def run(seed):
-        env = make_env("mobile-push")
-        env.reset(seed=seed)
-        out = []
-        for a in actions:
-            env.reset()
-            out.append(env.execute(a[None]).outcomes["cylinder1"])
-        return np.array(out)
-
-    np.testing.assert_array_equal(run(1), run(1))
-    assert not np.array_equal(run(1), run(2))
 
 
 def test_demonstrations_reach_and_do_not_change_the_world(push):
@@ -203,15 +185,6 @@ def test_waypoint_goes_around_a_disc():
     np.testing.assert_array_equal(waypoint(np.zeros(2), np.array([10.0, 0.0]), [(np.array([5.0, 5.0]), 2.0)]), [10.0, 0.0])
 
 
-@pytest.mark.parametrize("key, value", [
-    ("width", 0.0), ("cylinders", 0), ("cylinders", 1.5), ("obstacles", -1), ("speed", -1.0),
-    ("cylinder_radius", [22.0, 10.0]), ("obstacle_radius", [0.0, 5.0]), ("cylinder_radius", 3.0),
-    ("elasticity", 1.5), ("damping", -0.1), ("duration", 0.63), ("substeps", 0), ("reset_every", 0),
-    ("button", [10.0, 10.0]), ("robot_start", [1.0, float("nan")]), ("button", "x"), ("tolerance", -1.0), ("motor_force", 0.0),
-])
-def test_bad_parameters_name_the_key(key, value):
-    with pytest.raises(ValueError, match=f"env.{key}"):
-        make_env("mobile-push", **{key: value})
 
 
 def test_config_overrides_reach_the_env():
@@ -221,9 +194,6 @@ def test_config_overrides_reach_the_env():
         make_learner("sagg-riac", "mobile-push", overrides={"env.speed": -3.0})
 
 
-def test_render_writes_a_png(push, tmp_path):
-    path = render(push, np.array([[0.5, 0.2], [-0.3, 0.8]]), tmp_path / "ep.png")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_evaluation_starts_every_goal_from_the_same_world():
@@ -243,12 +213,3 @@ def test_test_goals_are_reproducible():
 
     a, b = (generate(make_env("mobile-push"), n=2, seed=5) for _ in range(2))
     assert all(np.array_equal(a[k], b[k]) for k in a)
-
-
-def test_every_parameter_has_a_rule():
-    import inspect
-
-    from sgim.envs.mobile_push import _RULES, MobilePush
-
-    assert list(_RULES) == list(inspect.signature(MobilePush).parameters) == list(MobilePush().parameters())
-

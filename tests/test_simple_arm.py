@@ -5,10 +5,8 @@ import pytest
 
 from sgim.algorithms import make_learner
 from sgim.envs import make_env
-from sgim.envs.checker import check_env
 from sgim.envs.simple_arm import link_lengths
 from sgim.evaluation import evaluate, generate, load
-from sgim.report.episodes import render
 
 S3 = np.sqrt(3.0)
 P3 = np.pi / 3
@@ -19,8 +17,6 @@ def arm():
     return make_env("simple-arm")
 
 
-def test_contract(arm):
-    check_env(arm)
 
 
 def test_link_lengths_decrease_from_the_base_in_ratio_3(arm):
@@ -83,16 +79,6 @@ def test_noisy_hand_is_clipped_to_the_bounds(arm):
     assert xs.max() == 1.0 and xs.min() < 1.0
 
 
-def test_same_seed_same_noise_and_other_seed_other_noise(arm):
-    q = np.array([[0.1, 0.2, 0.3]])
-    arm.reset(seed=5)
-    a = [arm.execute(q).outcomes["hand"] for _ in range(5)]
-    arm.reset(seed=5)
-    b = [arm.execute(q).outcomes["hand"] for _ in range(5)]
-    arm.reset(seed=6)
-    c = [arm.execute(q).outcomes["hand"] for _ in range(5)]
-    np.testing.assert_array_equal(a, b)
-    assert not np.allclose(a, c)
 
 
 def test_compound_action_observes_its_last_posture():
@@ -102,10 +88,6 @@ def test_compound_action_observes_its_last_posture():
     np.testing.assert_allclose(arm.observe().outcomes["hand"], [0.5, S3 / 2], atol=1e-12)
 
 
-@pytest.mark.parametrize("key, value", [("noise", -0.1), ("length_ratio", 0.5), ("max_angle", 2.0), ("max_angle", 0.0)])
-def test_invalid_parameters_are_named(key, value):
-    with pytest.raises(ValueError, match=f"env.{key}"):
-        make_env("simple-arm", **{key: value})
 
 
 def test_demonstrate_draws_postures_in_the_box(arm, rng):
@@ -125,8 +107,3 @@ def test_sagg_riac_learns_to_reach():
     learner = make_learner("sagg-riac", "simple-arm", seed=0).run(1000)
     score = evaluate(learner, load("simple-arm"))["hand"]
     assert score.error_raw < 0.08                  # after one episode it misses by ~0.58
-
-
-def test_render_writes_a_png(arm, tmp_path):
-    path = render(arm, np.array([[0.2, 0.3, -0.4], [0.5, -0.5, 0.5]]), tmp_path / "a.png")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -57,7 +57,7 @@ def teacher_rng(seed: int) -> np.random.Generator:
 
 def _teachers(c: dict, env: Environment, seed: int, kinds: tuple[str, ...]):
     declared = check_teachers(c, env.outcome_spaces)
-    return build_teachers(type(env)(**env.parameters()), declared, kinds, teacher_rng(seed))
+    return build_teachers(env.clone(), declared, kinds, teacher_rng(seed))
 
 
 def _random(c: dict, env: Environment, seed: int) -> list[Strategy]:
@@ -148,9 +148,10 @@ def resolve_config(env: str | Environment, algo_name: str, overrides: dict | Non
     env_obj = env_class(env)() if isinstance(env, str) else env
     defaults = {k: p.default for k, p in PARAMETERS.items()}
     defaults.update(algo.preset)
+    table = {f"env.{k}": p for k, p in type(env_obj).parameter_table().items()}
     defaults.update({f"env.{k}": v for k, v in env_obj.parameters().items()})
     defaults.update(teacher_keys(env_obj))
-    config = resolve(defaults, dict(overrides or {}))
+    config = resolve(defaults, dict(overrides or {}), {**PARAMETERS, **table})
     total = config["interest.p_interest"] + config["interest.p_random"] + config["interest.p_poor"]
     if abs(total - 1) > 1e-9:
         raise ConfigError(f"interest.p_interest + interest.p_random + interest.p_poor must sum to 1, got {total:g}")

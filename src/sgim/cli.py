@@ -195,6 +195,10 @@ def algos() -> None:
         typer.echo(f"{name:12s} {a.description}")
 
 
+_TEACHER_KEYS = {"spaces": "outcome spaces this teacher demonstrates", "kind": "action or procedure: what it demonstrates",
+                 "demos": "demonstrations it holds per space (>= 1)", "cost": "cost of asking it (autonomous exploration: 1; > 0)"}
+
+
 @app.command()
 def params(
     algo: str = typer.Option("sagg-riac", help="algorithm whose preset to show"),
@@ -202,16 +206,17 @@ def params(
 ) -> None:
     """List every parameter (key, value for ENV and ALGO, meaning): what `--set key=value` accepts."""
     from .algorithms import resolve_config
-    from .config import PARAMETERS
-    from .envs import UnknownNameError
+    from .config import PARAMETERS, describe
+    from .envs import UnknownNameError, env_class
 
     try:
         config = resolve_config(env, algo)
+        table = {f"env.{k}": p for k, p in env_class(env).parameter_table().items()}
     except (ConfigError, UnknownNameError) as e:
         die(str(e))
     for key, value in config.items():
-        p = PARAMETERS.get(key)
-        doc = f"{p.doc} ({p.rule})" if p and p.rule else (p.doc if p else "environment parameter")
+        p = PARAMETERS.get(key) or table.get(key)
+        doc = describe(p) if p else _TEACHER_KEYS.get(key.rsplit(".", 1)[-1], "") if key.startswith("teacher.") else ""
         typer.echo(f"{key:28s} {str(value):22s} {doc}")
 
 

@@ -15,6 +15,8 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any, Callable
 
+import numpy as np
+
 
 class ConfigError(ValueError):
     """A configuration value is unknown, of the wrong type, or out of range (the message names the key)."""
@@ -22,31 +24,69 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Param:
+    """A configuration key: its default, its meaning, a check of its value and the rule the check states;
+    ``hint`` (a type such as ``float`` or ``tuple[float, float]``), when given, is the type values are
+    converted to (:func:`convert`), else the default's type is (:func:`coerce`)."""
+
     default: Any
     doc: str
     check: Callable[[Any], bool] | None = None
     rule: str = ""
+    hint: Any = None
 
 
-def _at_least(x):
+def at_least(x):
+    """Rule: v >= x."""
     return (lambda v: v >= x), f">= {x}"
 
 
-def _between(lo, hi):
+def between(lo, hi):
+    """Rule: lo <= v <= hi."""
     return (lambda v: lo <= v <= hi), f"in [{lo}, {hi}]"
 
 
-def _unit():
+def unit():
+    """Rule: 0 <= v <= 1."""
     return (lambda v: 0.0 <= v <= 1.0), "in [0, 1]"
 
 
-def _positive():
+def positive():
+    """Rule: v > 0."""
     return (lambda v: v > 0), "> 0"
+
+
+def each(rule):
+    """Rule: every element of a list satisfies ``rule``."""
+    check, text = rule
+    return (lambda v: all(check(x) for x in v)), f"each {text}"
+
+
+def increasing():
+    """Rule: a list of numbers in strictly increasing order."""
+    return (lambda v: all(a < b for a, b in zip(v, v[1:]))), "increasing"
+
+
+def box():
+    """Rule: (x0, y0, x1, y1) with x1 > x0 and y1 > y0."""
+    return (lambda v: v[2] > v[0] and v[3] > v[1]), "(x0, y0, x1, y1) with x1 > x0 and y1 > y0"
+
+
+def both(*rules):
+    """Rule: every one of ``rules``."""
+    return (lambda v: all(check(v) for check, _ in rules)), " and ".join(text for _, text in rules)
+
+
+_at_least, _between, _unit, _positive = at_least, between, unit, positive
 
 
 def _p(default, doc, rule=None):
     check, text = rule if rule else (None, "")
     return Param(default, doc, check, text)
+
+
+def describe(param: Param) -> str:
+    """The meaning of a key and, when it has one, its rule: what ``sgim params`` prints."""
+    return f"{param.doc} ({param.rule})" if param.rule else param.doc
 
 
 PARAMETERS: dict[str, Param] = {
@@ -140,6 +180,85 @@ def coerce(key: str, value: Any, default: Any) -> Any:
     raise ConfigError(f"{key}: expected {'an' if name[0] in 'aeiou' else 'a'} {name}, got {value!r}")
 
 
+def convert(key: str, value: Any, hint: Any) -> Any:
+    """Convert ``value`` to the type ``hint`` or raise ConfigError naming ``key``.
+
+    ``float``, ``int``, ``bool``, ``str``; ``tuple[X, Y, ...]`` (that many values), ``tuple[X, ...]`` and
+    ``list[X]`` (any number, at least one), each converted to a list; ``dict`` (a TOML table with names
+    as keys); ``X | None``.  A string is read as a TOML literal first (a ``--set`` value) unless ``hint``
+    is ``str``.  Numbers must be finite; numpy numbers count as numbers."""
+    import types
+    import typing
+
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null")):
+            if type(None) in args:
+                return None
+        others = [a for a in args if a is not type(None)]
+        if len(others) == 1:
+            return convert(key, value, others[0])
+        for a in others:
+            try:
+                return convert(key, value, a)
+            except ConfigError:
+                continue
+        raise ConfigError(f"{key}: expected one of {', '.join(_type_name(a) for a in others)}, got {value!r}")
+    if isinstance(value, str) and hint is not str:
+        value = parse_value(value)
+    if hint is float:
+        if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+            if math.isfinite(value):
+                return float(value)
+            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+    elif hint is int:
+        if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+            return int(value)
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+    elif hint is bool:
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+    elif hint is str:
+        if isinstance(value, str):
+            return value
+    elif origin in (tuple, list):
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        if isinstance(value, (list, tuple)):
+            if origin is tuple and args and args[-1] is not Ellipsis:
+                if len(value) != len(args):
+                    raise ConfigError(f"{key}: expected a list of {len(args)} values, got {value!r}")
+                return [convert(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args))]
+            if not value:
+                raise ConfigError(f"{key}: expected a non-empty list, got {value!r}")
+            item = args[0] if args else Any
+            return [convert(f"{key}[{i}]", v, item) for i, v in enumerate(value)]
+    elif hint is dict or origin is dict:
+        if isinstance(value, dict) and all(isinstance(k, str) for k in value):
+            return dict(value)
+    elif hint is Any or hint is None:
+        return value
+    raise ConfigError(f"{key}: expected {_type_name(hint, article=True)}, got {value!r}")
+
+
+def _type_name(hint: Any, article: bool = False) -> str:
+    import typing
+
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is tuple and args and args[-1] is not Ellipsis:
+        name = f"list of {len(args)} {_type_name(args[0])}s" if len(set(args)) == 1 else "list of " + ", ".join(map(_type_name, args))
+    elif origin in (tuple, list):
+        name = f"list of {_type_name(args[0]) if args else 'value'}s"
+    elif hint is dict or origin is dict:
+        name = "table"
+    else:
+        name = {float: "number", int: "int", bool: "bool", str: "string"}.get(hint, getattr(hint, "__name__", str(hint)))
+    if not article:
+        return name
+    return f"{'an' if name[0] in 'aeiou' else 'a'} {name}"
+
+
 def resolve(defaults: dict[str, Any], overrides: dict[str, Any], checks: dict[str, Param] | None = None) -> dict[str, Any]:
     """Apply ``overrides`` to ``defaults``: unknown keys, wrong types and out-of-range values raise ConfigError."""
     checks = PARAMETERS if checks is None else checks
@@ -149,7 +268,9 @@ def resolve(defaults: dict[str, Any], overrides: dict[str, Any], checks: dict[st
             close = sorted(k for k in config if k.split(".")[-1] == key.split(".")[-1])
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise ConfigError(f"unknown parameter '{key}'{hint}; `sgim params` lists them")
-        config[key] = coerce(key, value, defaults[key])
+        param = checks.get(key)
+        config[key] = (convert(key, value, param.hint) if param is not None and param.hint is not None
+                       else coerce(key, value, defaults[key]))
     for key, value in config.items():
         param = checks.get(key)
         if param and param.check and not param.check(value):

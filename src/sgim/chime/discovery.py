@@ -203,7 +203,7 @@ class ModelSet:
             if means is None:
                 out.append(None)
                 continue
-            copy = type(env)(**env.parameters())
+            copy = env.clone()
             copy.set_state(env.get_state())
             context = copy.reset()
             actions, _ = means.run(copy, context)

@@ -30,8 +30,8 @@ Objects, grab and release
 
 Outcome spaces (at the end of the episode)
     ============ === ==============================================================
-    hand          2  hand position, in [-1, 1]^2
-    pen           2  pen position, in [-1, 1]^2
+    hand          2  hand position, in [-r, r]^2 (r the reach, the sum of the lengths: 1)
+    pen           2  pen position, in [-r, r]^2
     drawing       4  first and last point of the last stroke: a stroke is a pen move
                      (grab to release, one primitive) that starts and ends on the paper;
                      NaN when none was drawn
@@ -50,7 +50,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
-from .base import Environment, Observation, outcome_changed
+from ..config import ConfigError, between, box, each
+from .base import EnvParam, Environment, Observation, teacher
 from .kinematics import PlanarArm, grab, uniform_disc
 
 _SPACES = ("hand", "pen", "drawing", "joystick1", "joystick2", "character")
@@ -62,6 +63,19 @@ class ArmPenJoysticks(Environment):
 
     name = "arm-pen-joysticks"
     description = "Setup1: 3-joint arm, pen on paper, two joysticks driving a video-game character (6 outcome spaces)"
+
+    PARAMETERS = {
+        "grab_radius": EnvParam("the hand grabs the first object its path passes within this distance of",
+                                between(1e-6, 1.0)),
+        "steps": EnvParam("samples of the hand path per phase of a primitive (via, then end)", between(2, 10_000)),
+        "joystick_range": EnvParam("radius of the disc a joystick's knob moves in", between(1e-6, 1.0)),
+        "lengths": EnvParam("the arm's three link lengths, from the base (the reach is their sum)",
+                            each(between(1e-3, 10.0))),
+        "pen": EnvParam("the pen's position at reset (within the reach)"),
+        "paper": EnvParam("the sheet of paper (x0, y0, x1, y1), within the reach", box()),
+        "joystick1": EnvParam("joystick 1's base (x axis of the character), within the reach"),
+        "joystick2": EnvParam("joystick 2's base (y axis of the character), within the reach"),
+    }
 
     def __init__(
         self,
@@ -75,24 +89,27 @@ class ArmPenJoysticks(Environment):
         joystick2: tuple[float, float] = (0.6, 0.3),
     ) -> None:
         super().__init__()
-        if not grab_radius > 0:
-            raise ValueError(f"env.grab_radius must be > 0, got {grab_radius}")
-        if not joystick_range > 0:
-            raise ValueError(f"env.joystick_range must be > 0, got {joystick_range}")
-        if int(steps) < 2:
-            raise ValueError(f"env.steps must be >= 2, got {steps}")
-        self.grab_radius = float(grab_radius)
-        self.joystick_range = float(joystick_range)
-        self.arm = PlanarArm(lengths, steps=int(steps))
+        reach = float(sum(lengths))
+        x0, y0, x1, y1 = paper
+        places = {"pen": (pen, [pen]), "joystick1": (joystick1, [joystick1]), "joystick2": (joystick2, [joystick2]),
+                  "paper": (paper, [(x0, y0), (x0, y1), (x1, y0), (x1, y1)])}
+        for key, (value, points) in places.items():
+            if max(np.hypot(*p) for p in points) > reach:
+                raise ConfigError(f"env.{key} must lie within the arm's reach {reach:g} (the sum of env.lengths), "
+                                  f"got {value}")
+        self.grab_radius = grab_radius
+        self.joystick_range = joystick_range
+        self.reach = reach
+        self.arm = PlanarArm(lengths, steps=steps)
         self.pen0 = np.asarray(pen, dtype=float)
         self.paper = np.asarray(paper, dtype=float)
         self.bases = np.array([joystick1, joystick2], dtype=float)
         self.action_space = ActionSpace(-np.ones(6), np.ones(6))
-        x0, y0, x1, y1 = self.paper
+        disc = (-reach * np.ones(2), reach * np.ones(2))
         unit = (-np.ones(2), np.ones(2))
         self.outcome_spaces = {
-            "hand": OutcomeSpace(*unit, name="hand", description="hand position"),
-            "pen": OutcomeSpace(*unit, name="pen", description="pen position"),
+            "hand": OutcomeSpace(*disc, name="hand", description="hand position"),
+            "pen": OutcomeSpace(*disc, name="pen", description="pen position"),
             "drawing": OutcomeSpace(
                 [x0, y0, x0, y0], [x1, y1, x1, y1], name="drawing",
                 description="first and last point of the last stroke on the paper",
@@ -101,20 +118,11 @@ class ArmPenJoysticks(Environment):
             "joystick2": OutcomeSpace(*unit, name="joystick2", description="joystick 2 knob tilt"),
             "character": OutcomeSpace(*unit, name="character", description="character position on the screen"),
         }
-        self._params = dict(
-            grab_radius=self.grab_radius, steps=int(steps), joystick_range=self.joystick_range,
-            lengths=list(map(float, lengths)), pen=list(map(float, pen)), paper=list(map(float, paper)),
-            joystick1=list(map(float, joystick1)), joystick2=list(map(float, joystick2)),
-        )
         self.reset()
-
-    def parameters(self) -> dict:
-        return dict(self._params)
 
     # ----------------------------------------------------------------- contract
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
-        if seed is not None:
-            self.np_random = np.random.default_rng(seed)
+        super().reset(seed=seed)
         self.q = self.arm.joints(np.zeros(3))
         self.pen = self.pen0.copy()
         self.knobs = self.bases.copy()
@@ -131,12 +139,12 @@ class ArmPenJoysticks(Environment):
         if record:
             trace.update(pen=self.pen.copy(), knobs=self.knobs.copy())
         outcomes = self._outcomes()
-        changed = {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}
+        changed = {k: self.changed(outcomes[k], self._rest[k]) for k in _SPACES}
         return Observation(outcomes, changed, trace)
 
     def observe(self) -> Observation:
         outcomes = self._outcomes()
-        return Observation(outcomes, {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES})
+        return Observation(outcomes, {k: self.changed(outcomes[k], self._rest[k]) for k in _SPACES})
 
     # ------------------------------------------------------------ scripted solver
     def primitive_to(self, via, end) -> np.ndarray:
@@ -195,11 +203,11 @@ class ArmPenJoysticks(Environment):
         """Action teachers for the simple tasks, procedure teachers for drawing and character (5x the cost of
         autonomous exploration, 200 demonstrations per space)."""
         return {
-            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
-            "pen_teacher": {"spaces": ["pen"], "kind": "action", "demos": 200, "cost": 5.0},
-            "joystick_teacher": {"spaces": ["joystick1", "joystick2"], "kind": "action", "demos": 200, "cost": 5.0},
-            "drawing_teacher": {"spaces": ["drawing"], "kind": "procedure", "demos": 200, "cost": 5.0},
-            "character_teacher": {"spaces": ["character"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "hand_teacher": teacher(["hand"], "action"),
+            "pen_teacher": teacher(["pen"], "action"),
+            "joystick_teacher": teacher(["joystick1", "joystick2"], "action"),
+            "drawing_teacher": teacher(["drawing"], "procedure"),
+            "character_teacher": teacher(["character"], "procedure"),
         }
 
     # ---------------------------------------------------------------- internals

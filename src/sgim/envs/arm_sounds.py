@@ -69,7 +69,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
-from .base import Environment, Observation, outcome_changed
+from ..config import ConfigError, between, both, box, each, increasing
+from .base import EnvParam, Environment, Observation, teacher
 from .kinematics import PlanarArm, grab, segment_distances
 from .sound import db_to_amplitude, midi_to_hz, synthesise
 
@@ -85,6 +86,25 @@ class ArmSounds(Environment):
     description = ("Setup2: 3-joint arm, blue and green objects that sound when struck on a board, "
                    "a tune of two sounds (6 outcome spaces)")
 
+    PARAMETERS = {
+        "grab_radius": EnvParam("the hand grabs an object its path passes within this distance of",
+                                between(1e-6, 1.0)),
+        "steps": EnvParam("samples of the hand path per phase of a primitive (via, then end)", between(2, 10_000)),
+        "lengths": EnvParam("the arm's three link lengths, from the base (the reach is their sum)",
+                            each(between(1e-3, 10.0))),
+        "blue": EnvParam("the blue object's position at reset: within the reach, off the board"),
+        "green": EnvParam("the green object's position at reset: within the reach, off the board, more than "
+                          "2 grab_radius from blue"),
+        "board": EnvParam("the sounding board (x0, y0, x1, y1), within the reach", box()),
+        "blue_pitch": EnvParam("MIDI pitches (low, high) of the blue object across the board (left to right)",
+                               both(each(between(0.0, 127.0)), increasing())),
+        "green_pitch": EnvParam("MIDI pitches (low, high) of the green object across the board",
+                                both(each(between(0.0, 127.0)), increasing())),
+        "intensity": EnvParam("intensities (low, high) in dB full scale across the board (near to far side)",
+                              both(each(between(-200.0, 0.0)), increasing())),
+        "note_duration": EnvParam("seconds each sound lasts in a WAV", between(0.011, 60.0)),
+    }
+
     def __init__(
         self,
         grab_radius: float = 0.05,
@@ -99,52 +119,32 @@ class ArmSounds(Environment):
         note_duration: float = 0.5,
     ) -> None:
         super().__init__()
-        if not grab_radius > 0:
-            raise ValueError(f"env.grab_radius must be > 0, got {grab_radius}")
-        if int(steps) != steps or steps < 2:
-            raise ValueError(f"env.steps must be an integer >= 2, got {steps}")
-        lengths = _vector("lengths", lengths, 3)
-        if not np.all(lengths > 0):
-            raise ValueError(f"env.lengths must be 3 positive link lengths, got {lengths.tolist()}")
+        lengths, board = np.asarray(lengths), np.asarray(board)
         reach = float(lengths.sum())
-        board = _vector("board", board, 4)
         x0, y0, x1, y1 = board
-        if not (x1 > x0 and y1 > y0):
-            raise ValueError(f"env.board must be (x0, y0, x1, y1) with x1 > x0 and y1 > y0, got {board.tolist()}")
         corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
         if np.linalg.norm(corners, axis=1).max() > reach:
-            raise ValueError(f"env.board must lie within the arm's reach {reach:g}, got {board.tolist()}")
+            raise ConfigError(f"env.board must lie within the arm's reach {reach:g}, got {board.tolist()}")
         starts = {}
         for key, value in (("blue", blue), ("green", green)):
-            p = _vector(key, value, 2)
+            p = np.asarray(value)
             if np.linalg.norm(p) > reach:
-                raise ValueError(f"env.{key} must lie within the arm's reach {reach:g}, got {p.tolist()}")
+                raise ConfigError(f"env.{key} must lie within the arm's reach {reach:g}, got {p.tolist()}")
             if x0 <= p[0] <= x1 and y0 <= p[1] <= y1:
-                raise ValueError(f"env.{key} must lie off the board {board.tolist()}, got {p.tolist()}")
+                raise ConfigError(f"env.{key} must lie off the board {board.tolist()}, got {p.tolist()}")
             starts[key] = p
         if np.linalg.norm(starts["blue"] - starts["green"]) <= 2 * grab_radius:
-            raise ValueError(f"env.green must be more than 2 * grab_radius from env.blue, got {starts['green'].tolist()}")
-        pitches = {}
-        for key, value in (("blue_pitch", blue_pitch), ("green_pitch", green_pitch)):
-            lo, hi = _vector(key, value, 2).tolist()
-            if not 0 <= lo < hi <= 127:
-                raise ValueError(f"env.{key} must be MIDI numbers (low, high) with 0 <= low < high <= 127, got {[lo, hi]}")
-            pitches[key] = (lo, hi)
-        i_lo, i_hi = _vector("intensity", intensity, 2).tolist()
-        if not i_lo < i_hi <= 0:
-            raise ValueError(f"env.intensity must be dB levels (low, high) with low < high <= 0, got {[i_lo, i_hi]}")
-        if not note_duration > 0.01:
-            raise ValueError(f"env.note_duration must be > 0.01 s, got {note_duration}")
-
-        self.grab_radius = float(grab_radius)
-        self.arm = PlanarArm(lengths, steps=int(steps))
+            raise ConfigError(f"env.green must be more than 2 * grab_radius from env.blue, got {starts['green'].tolist()}")
+        i_lo, i_hi = intensity
+        self.grab_radius = grab_radius
+        self.arm = PlanarArm(lengths, steps=steps)
         self.reach = reach
         self.board = board
         self.starts = np.array([starts["blue"], starts["green"]])
         # per object (blue, green): low and high of (pitch, intensity)
-        self.sound_low = np.array([[pitches["blue_pitch"][0], i_lo], [pitches["green_pitch"][0], i_lo]])
-        self.sound_high = np.array([[pitches["blue_pitch"][1], i_hi], [pitches["green_pitch"][1], i_hi]])
-        self.note_duration = float(note_duration)
+        self.sound_low = np.array([[blue_pitch[0], i_lo], [green_pitch[0], i_lo]])
+        self.sound_high = np.array([[blue_pitch[1], i_hi], [green_pitch[1], i_hi]])
+        self.note_duration = note_duration
         self._rest: dict[str, np.ndarray] | None = None
         self._q0 = self.arm.joints(np.zeros(3))
         self._hand0 = self.arm.hand(self._q0)
@@ -162,21 +162,11 @@ class ArmSounds(Environment):
             "tune": OutcomeSpace(lo.reshape(-1), hi.reshape(-1), name="tune",
                                  description="blue sound then green sound: (pitch, intensity, pitch, intensity)"),
         }
-        self._params = dict(
-            grab_radius=self.grab_radius, steps=int(steps), lengths=lengths.tolist(),
-            blue=starts["blue"].tolist(), green=starts["green"].tolist(), board=board.tolist(),
-            blue_pitch=list(pitches["blue_pitch"]), green_pitch=list(pitches["green_pitch"]),
-            intensity=[float(i_lo), float(i_hi)], note_duration=self.note_duration,
-        )
         self.reset()
-
-    def parameters(self) -> dict:
-        return {k: list(v) if isinstance(v, list) else v for k, v in self._params.items()}
 
     # ----------------------------------------------------------------- contract
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
-        if seed is not None:
-            self.np_random = np.random.default_rng(seed)
+        super().reset(seed=seed)
         self.q, self.hand = self._q0, self._hand0
         self.objects = self.starts.copy()
         self.sounds: list[tuple[int, float, float, float]] = []   # (object, pitch, intensity, time)
@@ -301,10 +291,10 @@ class ArmSounds(Environment):
         """Action teachers for hand and objects, procedure teachers for the sounds and the tune (cost 5,
         200 demonstrations per space)."""
         return {
-            "hand_teacher": {"spaces": ["hand"], "kind": "action", "demos": 200, "cost": 5.0},
-            "object_teacher": {"spaces": list(OBJECTS), "kind": "action", "demos": 200, "cost": 5.0},
-            "sound_teacher": {"spaces": ["blue_sound", "green_sound"], "kind": "procedure", "demos": 200, "cost": 5.0},
-            "tune_teacher": {"spaces": ["tune"], "kind": "procedure", "demos": 200, "cost": 5.0},
+            "hand_teacher": teacher(["hand"], "action"),
+            "object_teacher": teacher(list(OBJECTS), "action"),
+            "sound_teacher": teacher(["blue_sound", "green_sound"], "procedure"),
+            "tune_teacher": teacher(["tune"], "procedure"),
         }
 
     # ---------------------------------------------------------------- internals
@@ -343,20 +333,11 @@ class ArmSounds(Environment):
 
     def _observation(self, trace: dict) -> Observation:
         outcomes = self._outcomes()
-        return Observation(outcomes, {k: outcome_changed(outcomes[k], self._rest[k]) for k in _SPACES}, trace)
+        return Observation(outcomes, {k: self.changed(outcomes[k], self._rest[k]) for k in _SPACES}, trace)
+
 
 def _object(obj: str) -> int:
     try:
         return OBJECTS.index(obj)
     except ValueError:
         raise ValueError(f"unknown object {obj!r}; objects: {', '.join(OBJECTS)}") from None
-
-
-def _vector(key: str, value, n: int) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        v = np.array([])
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"env.{key} must be {n} finite numbers, got {value!r}")
-    return v

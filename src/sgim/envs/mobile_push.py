@@ -51,7 +51,7 @@ Outcome spaces (at the end of the episode)
 
     ``changed[k]``: the outcome differs from its value at the last reset (the
     start of the episode, not the creation of the world) by more than
-    ``tolerance`` (0.5 u) in some coordinate (the button: differs at all).
+    ``tolerance`` (0.5 u) in some coordinate (the button's 0 -> 1 too).
 
 Context spaces (returned by ``reset``)
     ``cylinder<i>_radius``, ``cylinder<i>_colour``; ``obstacle<j>`` (position),
@@ -70,10 +70,16 @@ from dataclasses import fields
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
-from .base import Environment, Observation
+from ..config import ConfigError, at_least, between, both, each, positive, unit
+from .base import EnvParam, Environment, Observation
 from .push_physics import Physics, World
 
 _PLACE_TRIES = 10_000   # rejection-sampling attempts per object when a world is drawn
+
+
+def _ordered():
+    """Rule: a pair (low, high) with low <= high."""
+    return (lambda v: v[0] <= v[1]), "low <= high"
 
 
 class MobilePush(Environment):
@@ -82,6 +88,37 @@ class MobilePush(Environment):
     name = "mobile-push"
     description = ("Setup3: holonomic robot pushing green cylinders of random size among red obstacles, "
                    "a button; the world persists over reset_every episodes (pymunk)")
+
+    PARAMETERS = {
+        "width": EnvParam("the world's width (u)", between(1.0, 1e5)),
+        "height": EnvParam("the world's height (u)", between(1.0, 1e5)),
+        "cylinders": EnvParam("movable green cylinders", between(1, 16)),
+        "obstacles": EnvParam("fixed red obstacles", between(0, 16)),
+        "robot_radius": EnvParam("the robot's radius (u)", positive()),
+        "robot_mass": EnvParam("the robot's mass", positive()),
+        "motor_force": EnvParam("largest force the wheels apply to reach the commanded velocity", positive()),
+        "speed": EnvParam("commanded speed per axis at |a| = 1 (u/s)", positive()),
+        "cylinder_radius": EnvParam("radii of the cylinders are drawn uniformly in [low, high]",
+                                    both(each(positive()), _ordered())),
+        "cylinder_mass": EnvParam("a cylinder's mass", positive()),
+        "obstacle_radius": EnvParam("radii of the obstacles are drawn uniformly in [low, high]",
+                                    both(each(positive()), _ordered())),
+        "elasticity": EnvParam("elasticity of every shape", unit()),
+        "friction": EnvParam("friction of every shape", between(0.0, 1e3)),
+        "damping": EnvParam("velocity damping per second of the sliding bodies", unit()),
+        "duration": EnvParam("seconds the wheels drive per primitive (a whole number of dt steps)", between(1e-3, 60.0)),
+        "settle": EnvParam("seconds the wheels brake after driving (a whole number of dt steps)", between(0.0, 60.0)),
+        "dt": EnvParam("physics step (s)", between(1e-4, 1.0)),
+        "substeps": EnvParam("physics sub-steps per step", between(1, 100)),
+        "iterations": EnvParam("constraint-solver iterations per sub-step", between(1, 1000)),
+        "reset_every": EnvParam("the world is redrawn every N resets (it persists in between)", at_least(1)),
+        "robot_start": EnvParam("the robot's position in a redrawn world (at least robot_radius inside)"),
+        "button": EnvParam("the button's position (at least robot_radius inside)"),
+        "gap": EnvParam("least distance between placed objects and from the walls (u)", between(0.0, 1e4)),
+        "tolerance": EnvParam("an outcome changed when a coordinate moved more than this (u; < 1, so that the "
+                              "button's 0 -> 1 counts)", between(0.0, 0.99)),
+        "demo_primitives": EnvParam("most primitives of a scripted demonstration", between(1, 100)),
+    }
 
     def __init__(
         self,
@@ -111,24 +148,23 @@ class MobilePush(Environment):
         tolerance: float = 0.5,
         demo_primitives: int = 8,
     ) -> None:
-        given = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        p = {k: v for k, v in locals().items() if k not in ("self", "__class__")}   # converted and checked
         super().__init__()
-        p = {key: check(key, given[key]) for key, check in _RULES.items()}
         for key in ("duration", "settle"):
             steps = p[key] / p["dt"]
             if abs(steps - round(steps)) > 1e-9:
-                raise ValueError(f"env.{key} must be a whole number of env.dt steps, got {p[key]} with dt {p['dt']}")
+                raise ConfigError(f"env.{key} must be a whole number of env.dt steps, got {p[key]} with dt {p['dt']}")
         W, H, R = p["width"], p["height"], p["robot_radius"]
         for key in ("robot_start", "button"):
             x, y = p[key]
             if not (R <= x <= W - R and R <= y <= H - R):
-                raise ValueError(f"env.{key} must lie at least robot_radius inside the world, got {p[key]}")
+                raise ConfigError(f"env.{key} must lie at least robot_radius inside the world, got {p[key]}")
         if max(p["cylinder_radius"][1], p["obstacle_radius"][1], R) * 2 >= min(W, H):
-            raise ValueError("env.width and env.height must exceed every object's diameter")
-        self._params = p
+            raise ConfigError("env.width and env.height must exceed every object's diameter")
+        self._radii = {"cylinder": p["cylinder_radius"], "obstacle": p["obstacle_radius"]}
         self.n_cyl, self.n_obs = p["cylinders"], p["obstacles"]
         self.reset_every = p["reset_every"]
-        self.tolerance = p["tolerance"]
+        self.change_tolerance = p["tolerance"]
         self.demo_primitives = p["demo_primitives"]
         self.gap = p["gap"]
         self.robot_start = np.array(p["robot_start"])
@@ -155,16 +191,16 @@ class MobilePush(Environment):
         for s in spaces:
             ctx.append(OutcomeSpace(s.low, s.high, name=f"{s.name}_start", description=f"{s.description} at episode start"))
         self.context_spaces = {s.name: s for s in ctx}
-        self.reset(seed=0)
-
-    def parameters(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in self._params.items()}
+        try:
+            self.reset(seed=0)
+        except _Crowded as e:
+            raise ConfigError(f"env.cylinders, env.obstacles: {e}") from None
 
     # ----------------------------------------------------------------- contract
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
         """Continue the world, or redraw it when it has served ``reset_every`` resets (or with a seed)."""
+        super().reset(seed=seed)
         if seed is not None:
-            self.np_random = np.random.default_rng(seed)
             self.world = self._draw_world()
             self.resets_left = self.reset_every
         else:
@@ -201,8 +237,7 @@ class MobilePush(Environment):
 
     def observe(self) -> Observation:
         outcomes = self._outcomes(self.world)
-        changed = {k: _differs(v, self._start_outcomes[k], 0.0 if k == "button" else self.tolerance)
-                   for k, v in outcomes.items()}
+        changed = {k: self.changed(v, self._start_outcomes[k]) for k, v in outcomes.items()}
         return Observation(outcomes, changed)
 
     def get_state(self) -> dict:
@@ -233,12 +268,12 @@ class MobilePush(Environment):
         return bool(np.any(np.linalg.norm(w.cylinders - self.button, axis=1) < w.cylinder_radius))
 
     def _draw_world(self) -> World:
-        rng, p = self.np_random, self._params
-        r_cyl = rng.uniform(*p["cylinder_radius"], self.n_cyl)
-        r_obs = rng.uniform(*p["obstacle_radius"], self.n_obs)
+        rng, radii = self.np_random, self._radii
+        r_cyl = rng.uniform(*radii["cylinder"], self.n_cyl)
+        r_obs = rng.uniform(*radii["obstacle"], self.n_obs)
         c_cyl, c_obs = rng.random(self.n_cyl), rng.random(self.n_obs)
         placed = [(self.robot_start, self.physics.robot_radius)]
-        reach = 2 * p["cylinder_radius"][1]     # a cylinder must fit on the button between obstacles
+        reach = 2 * radii["cylinder"][1]     # a cylinder must fit on the button between obstacles
         obs = [self._place(r, placed, self.button, r + reach + self.gap) for r in r_obs]
         cyl = [self._place(r, placed, self.button, r + self.gap) for r in r_cyl]
         return World(robot=self.robot_start.copy(), cylinders=np.array(cyl).reshape(-1, 2),
@@ -255,8 +290,8 @@ class MobilePush(Environment):
                     np.linalg.norm(c - q) >= r + rq + self.gap for q, rq in placed):
                 placed.append((c, r))
                 return c
-        raise RuntimeError(f"env: cannot place {len(placed)} objects in a {self.physics.width} x {self.physics.height}"
-                           " world; enlarge env.width/env.height or lower env.cylinders/env.obstacles/env.gap")
+        raise _Crowded(f"cannot place {len(placed)} objects in a {self.physics.width:g} x {self.physics.height:g} "
+                       "world; enlarge env.width/env.height or lower env.cylinders/env.obstacles/env.gap")
 
     # ------------------------------------------------------------ scripted solver
     def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
@@ -275,58 +310,6 @@ class MobilePush(Environment):
             raise ValueError(f"unknown outcome space {space!r}; spaces: {', '.join(self.outcome_spaces)}")
         return PushSolver(self).demonstrate(space, rng)
 
-def _differs(value: np.ndarray, start: np.ndarray, tol: float) -> bool:
-    return bool(np.max(np.abs(value - start)) > tol)
+class _Crowded(RuntimeError):
+    """No free place for an object in a drawn world."""
 
-
-def _num(low: float, high: float = np.inf, strict: bool = True):
-    """Rule: a finite number > low (>= low unless strict), <= high."""
-    rule = f"{'>' if strict else '>='} {low}" + (f" and <= {high}" if np.isfinite(high) else "")
-
-    def check(key: str, v) -> float:
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
-        if not (ok and (v > low if strict else v >= low) and v <= high):
-            raise ValueError(f"env.{key} must be a number {rule}, got {v!r}")
-        return float(v)
-
-    return check
-
-
-def _int(low: int):
-    """Rule: an integer >= low."""
-    def check(key: str, v) -> int:
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-            raise ValueError(f"env.{key} must be an integer >= {low}, got {v!r}")
-        return int(v)
-
-    return check
-
-
-def _pair(key: str, v) -> tuple[float, float]:
-    try:
-        a, b = (float(x) for x in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"env.{key} must be a pair of numbers, got {v!r}") from None
-    if not (np.isfinite(a) and np.isfinite(b)):
-        raise ValueError(f"env.{key} must be finite, got {v!r}")
-    return a, b
-
-
-def _range(key: str, v) -> tuple[float, float]:
-    """Rule: a pair [low, high] with 0 < low <= high."""
-    lo, hi = _pair(key, v)
-    if not 0 < lo <= hi:
-        raise ValueError(f"env.{key} must satisfy 0 < low <= high, got {v!r}")
-    return lo, hi
-
-
-# every constructor parameter and its rule (ValueError naming env.<key> otherwise)
-_RULES = {
-    "width": _num(0), "height": _num(0), "cylinders": _int(1), "obstacles": _int(0),
-    "robot_radius": _num(0), "robot_mass": _num(0), "motor_force": _num(0), "speed": _num(0),
-    "cylinder_radius": _range, "cylinder_mass": _num(0), "obstacle_radius": _range,
-    "elasticity": _num(0, 1, strict=False), "friction": _num(0, strict=False), "damping": _num(0, 1, strict=False),
-    "duration": _num(0), "settle": _num(0, strict=False), "dt": _num(0), "substeps": _int(1),
-    "iterations": _int(1), "reset_every": _int(1), "robot_start": _pair, "button": _pair,
-    "gap": _num(0, strict=False), "tolerance": _num(0, strict=False), "demo_primitives": _int(1),
-}

@@ -27,7 +27,8 @@ import math
 import numpy as np
 
 from ..spaces import ActionSpace, OutcomeSpace
-from .base import Environment, Observation
+from ..config import between
+from .base import EnvParam, Environment, Observation
 from .kinematics import PlanarArm
 
 HAND_LOW, HAND_HIGH = (-0.5, -1.0), (1.0, 1.0)   # explauto's s_mins, s_maxs of 'low_dimensional'
@@ -45,17 +46,19 @@ class SimpleArm(Environment):
     name = "simple-arm"
     description = "explauto's simple_arm (low_dimensional): 3 joints in [-pi/3, pi/3], noisy hand position"
 
+    PARAMETERS = {
+        "noise": EnvParam("sigma of the Gaussian noise on the observed hand position", between(0.0, 1.0)),
+        "length_ratio": EnvParam("ratio of successive link lengths from the base (>= 1: the hand then stays in "
+                                 "x >= -1/3)", between(1.0, 1e6)),
+        "max_angle": EnvParam("joint limit in radians (<= pi/3: the hand then stays in its bounds)",
+                              between(1e-6, float(np.pi / 3 + 1e-12))),
+    }
+
     def __init__(self, noise: float = 0.02, length_ratio: float = 3.0, max_angle: float = np.pi / 3) -> None:
         super().__init__()
-        if not (np.isfinite(noise) and noise >= 0):
-            raise ValueError(f"env.noise must be a finite number >= 0, got {noise}")
-        if not (np.isfinite(length_ratio) and length_ratio >= 1):
-            raise ValueError(f"env.length_ratio must be >= 1 (the hand then stays in x >= -1/3), got {length_ratio}")
-        if not 0 < max_angle <= np.pi / 3 + 1e-12:
-            raise ValueError(f"env.max_angle must be in (0, pi/3] (the hand then stays in its bounds), got {max_angle}")
-        self.noise = float(noise)
-        self.length_ratio = float(length_ratio)
-        self.max_angle = float(max_angle)
+        self.noise = noise
+        self.length_ratio = length_ratio
+        self.max_angle = max_angle
         self.arm = PlanarArm(link_lengths(3, self.length_ratio), offset=np.zeros(3), scale=1.0)
         self.action_space = ActionSpace(-self.max_angle * np.ones(3), self.max_angle * np.ones(3))
         self.outcome_spaces = {
@@ -64,9 +67,6 @@ class SimpleArm(Environment):
         self._lengths = tuple(self.arm.lengths.tolist())
         self._rest = self.forward(np.zeros(3))
         self.reset()
-
-    def parameters(self) -> dict:
-        return {"noise": self.noise, "length_ratio": self.length_ratio, "max_angle": self.max_angle}
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         """Noiseless hand position(s) for joint angles q: (..., 2)."""
@@ -82,8 +82,7 @@ class SimpleArm(Environment):
 
     # ----------------------------------------------------------------- contract
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
-        if seed is not None:
-            self.np_random = np.random.default_rng(seed)
+        super().reset(seed=seed)
         self.q = np.zeros(3)
         self._hand = self._rest.copy()
         return {}
@@ -96,7 +95,7 @@ class SimpleArm(Environment):
         (x0, y0), (x1, y1) = HAND_LOW, HAND_HIGH
         self._hand = np.array([min(max(x + self.noise * nx, x0), x1), min(max(y + self.noise * ny, y0), y1)])
         trace = {"postures": actions.copy()} if record else {}
-        return Observation({"hand": self._hand.copy()}, {"hand": self._changed()}, trace)
+        return Observation({"hand": self._hand.copy()}, {"hand": self.changed(self._hand, self._rest)}, trace)
 
     def execute_many(self, actions: list[np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """:meth:`execute` of each compound action from the reset posture, in one vectorised pass: the last
@@ -117,13 +116,10 @@ class SimpleArm(Environment):
         hand = self.forward(last) + self.noise * self.np_random.standard_normal((len(actions), 2))
         hand = np.clip(hand, HAND_LOW, HAND_HIGH)
         self.q, self._hand = last[-1].copy(), hand[-1].copy()
-        return {"hand": hand}, {"hand": np.abs(hand - self._rest).max(axis=1) > 1e-9}
+        return {"hand": hand}, {"hand": np.abs(hand - self._rest).max(axis=1) > self.change_tolerance}
 
     def observe(self) -> Observation:
-        return Observation({"hand": self._hand.copy()}, {"hand": self._changed()})
-
-    def _changed(self) -> bool:
-        return bool(np.max(np.abs(self._hand - self._rest)) > 1e-9)
+        return Observation({"hand": self._hand.copy()}, {"hand": self.changed(self._hand, self._rest)})
 
     def demonstrate(self, space: str, rng: np.random.Generator) -> np.ndarray:
         """One posture uniform in the joint box: the reachable set of ``hand`` is its image."""

@@ -41,7 +41,7 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
              distances: dict | None = None) -> dict[str, SpaceScore]:
     """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's);
     a ``distances`` dict receives each space's per-goal normalised distances."""
-    env = env if env is not None else type(learner.env)(**learner.env.parameters())
+    env = env if env is not None else learner.env.clone()
     scores: dict[str, SpaceScore] = {}
     for space_name, g in goals.items():
         space = env.outcome_spaces[space_name]
