@@ -164,7 +164,7 @@ def test_exploit_answers_every_space_none_without_a_model(chain):
 @pytest.mark.parametrize("key,value,message", [
     ("chime.keep_competence", 1.5, "chime.keep_competence must be in [0, 1]"),
     ("chime.disable_progress", -0.1, "chime.disable_progress must be in [0, 1]"),
-    ("chime.max_plan_length", 0, "chime.max_plan_length must be >= 1"),
+    ("chime.max_plan_length", 0, "chime.max_plan_length must be in [1, 100]"),
     ("chime.max_plan_length", 20, r"chime.max_plan_length \(20\) must be <= explore.max_primitives"),
     ("chime.analyse_every", 0, "chime.analyse_every must be >= 1"),
     ("chime.observables", ["a", "wheels"], "chime.observables: unknown observable 'wheels'; observables: a, b, noise"),

@@ -101,7 +101,7 @@ def test_random_run(tmp_path):
     (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=loud"], "explore.noise: expected a float"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=-1"], "explore.noise must be >= 0"),
     (["--env", ENV, "--algo", "sagg-riac", "--set", "env.grab_radius=0"], "env.grab_radius must be in"),
-    (["--env", ENV, "--algo", "sagg-riac", "--episodes", "0"], "episodes must be >= 1"),
+    (["--env", ENV, "--algo", "sagg-riac", "--episodes", "0"], "episodes must be in [1, 100000000]"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     r = sgim("run", *args, "--out", tmp_path / "x", "--quiet")

@@ -108,7 +108,7 @@ def test_bad_procedures_and_keys():
         Procedure(("pen", "paint"), (np.zeros(2), np.zeros(2))).check(learner.env.outcome_spaces)
     with pytest.raises(ValueError, match="at least 2 subgoals"):
         Procedure(("pen",), (np.zeros(2),))
-    with pytest.raises(ConfigError, match="procedure.length must be >= 2"):
+    with pytest.raises(ConfigError, match=r"procedure.length must be in \[2, 100\]"):
         make_learner("im-pb", "arm-pen-joysticks", overrides={"procedure.length": 1})
-    with pytest.raises(ConfigError, match="explore.max_primitives must be >= 1"):
+    with pytest.raises(ConfigError, match=r"explore.max_primitives must be in \[1, 100\]"):
         make_learner("im-pb", "arm-pen-joysticks", overrides={"explore.max_primitives": 0})

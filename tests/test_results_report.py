@@ -44,6 +44,8 @@ def fixture_runs(tmp_path):
         rows = [(0, s, 1.0) for s in SPACES] + [(200, s, finals[s]) for s in SPACES]
         pq.write_table(pa.table({"episode": [r[0] for r in rows], "space": [r[1] for r in rows],
                                  "error": [r[2] for r in rows]}), run / "metrics.parquet")
+        pq.write_table(pa.table({"episode": [0], "strategy": ["s"], "teacher": [None], "task": [None]}),
+                       run / "episodes.parquet")
         (run / "summary.json").write_text(json.dumps({"episodes": 200, "episodes_per_s": SPEED[(algo, seed)]}))
     (tmp_path / "random" / "seed-9").mkdir()                  # an unfinished run: config only
     (tmp_path / "random" / "seed-9" / "config.toml").write_text(

@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from .config import PARAMETERS, ConfigError, coerce, resolve
+from .config import PARAMETERS, ConfigError, integer, resolve
 from .envs import Environment, UnknownNameError, env_class
 from .learner import Learner
 from .strategies import (ActionExploration, EmulateProcedure, MimicAction, ProcedureBabbling, RandomAction,
@@ -133,6 +133,25 @@ ALGORITHMS: dict[str, Algorithm] = {
 }
 
 
+UNUSED: dict[str, tuple[str, ...]] = {
+    "random": ("interest.", "explore.noise", "explore.random_rate", "procedure.", "teacher.", "chime."),
+    "sagg-riac": ("procedure.", "teacher.", "chime."),
+    "sgim-acts": ("procedure.", "chime."),
+    "im-pb": ("teacher.", "chime."),
+    "sgim-pb": ("chime.",),
+    "chime": ("procedure.", "teacher."),
+}
+"""Keys (or key prefixes) an algorithm never reads: random has no goals, only IM-PB and SGIM-PB have
+procedures, only the SGIM algorithms ask teachers, only CHIME has models."""
+
+
+def unused_keys(algo_name: str, keys) -> list[str]:
+    """The keys among ``keys`` that the algorithm never reads (a ``--set`` of one is warned about, not
+    refused: a sweep may cross algorithms with one grid)."""
+    unused = UNUSED.get(algo_name, ())
+    return [k for k in keys if any(k == u or (u.endswith(".") and k.startswith(u)) for u in unused)]
+
+
 def algorithm(name: str) -> Algorithm:
     try:
         return ALGORITHMS[name]
@@ -176,6 +195,9 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
     Overrides are dotted keys, given as a dict or as keywords with ``__`` for
     the dot (``make_learner("sagg-riac", "arm-pen-joysticks", interest__window=30)``).
     """
+    seed = integer("seed", seed, 0, 2 ** 63 - 1)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise TypeError(f"overrides must be a dict of key: value, got {overrides!r}")
     overrides = dict(overrides or {})
     overrides.update({k.replace("__", "."): v for k, v in kw_overrides.items()})
     if not isinstance(env, str) and any(k.startswith("env.") for k in overrides):
@@ -183,7 +205,7 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
     config = resolve_config(env, algo_name, overrides)
     if isinstance(env, str):
         env = make_env_from(env, config)
-    return build_learner(algo_name, env, config, coerce("seed", seed, 0))
+    return build_learner(algo_name, env, config, seed)
 
 
 def build_learner(algo_name: str, env: Environment, config: dict, seed: int) -> Learner:

@@ -94,14 +94,14 @@ PARAMETERS: dict[str, Param] = {
     "competence.scale": _p(0.25, "kappa in competence(d) = exp(-d / kappa), d the normalised goal-outcome distance", _positive()),
     "competence.gamma": _p(1.2, "length penalty gamma: a means of n primitives costs d * gamma^n", _at_least(1.0)),
     "explore.noise": _p(0.05, "sigma of the Gaussian noise on action parameters, as a fraction of each parameter's range", _at_least(0.0)),
-    "explore.neighbours": _p(8, "k: nearest reached outcomes compared with the length penalty when choosing a means", _at_least(1)),
+    "explore.neighbours": _p(8, "k: nearest reached outcomes compared with the length penalty when choosing a means", _between(1, 1000)),
     "explore.random_rate": _p(0.1, "probability that action exploration tries a random compound action instead of the perturbed best one", _unit()),
-    "explore.max_primitives": _p(1, "longest compound action (number of primitives) the learner builds", _at_least(1)),
-    "procedure.length": _p(2, "number of subgoals of a procedure (IM-PB, SGIM-PB)", _at_least(2)),
+    "explore.max_primitives": _p(1, "longest compound action (number of primitives) the learner builds (the memory holds this many per episode)", _between(1, 100)),
+    "procedure.length": _p(2, "number of subgoals of a procedure (IM-PB, SGIM-PB)", _between(2, 100)),
     "procedure.noise": _p(0.05, "sigma of the Gaussian noise on a known procedure's subgoals (normalised units)", _at_least(0.0)),
     "interest.split_threshold": _p(50, "a region holding more goals than this splits in two", _at_least(2)),
     "interest.window": _p(20, "progress of a region is measured on its last `window` competences", _at_least(2)),
-    "interest.candidate_cuts": _p(9, "cuts tried per dimension when a region splits (at evenly spaced quantiles)", _at_least(1)),
+    "interest.candidate_cuts": _p(9, "cuts tried per dimension when a region splits (at evenly spaced quantiles)", _between(1, 1000)),
     "interest.p_interest": _p(0.7, "probability of choosing (strategy, task, region) in proportion to interest / cost", _unit()),
     "interest.p_random": _p(0.2, "probability of choosing strategy, task and goal uniformly at random", _unit()),
     "interest.p_poor": _p(0.1, "probability of choosing a goal near the worst-reached goal of a region chosen by interest", _unit()),
@@ -120,10 +120,10 @@ PARAMETERS: dict[str, Param] = {
     "chime.refine_drop": _p(0.15, "a model whose competence falls this far below its best tries a context space", _unit()),
     "chime.observables": _p([], "observable spaces CHIME may model (as outputs, inputs and start contexts); [] = all of the env's"),
     "chime.max_context": _p(2, "most context spaces of one model", _at_least(0)),
-    "chime.max_plan_length": _p(10, "most primitives of one CHIME plan (an episode)", _at_least(1)),
+    "chime.max_plan_length": _p(10, "most primitives of one CHIME plan (an episode)", _between(1, 100)),
     "chime.subgoal_steps": _p(3, "most planning steps spent on one subgoal (an input or a context to reach)", _at_least(1)),
-    "chime.random_length": _p(2, "action-space exploration runs n ~ U{1..this} random primitives", _at_least(1)),
-    "chime.neighbours": _p(16, "k nearest data points of the local linear forward model", _at_least(2)),
+    "chime.random_length": _p(2, "action-space exploration runs n ~ U{1..this} random primitives", _between(1, 100)),
+    "chime.neighbours": _p(16, "k nearest data points of the local linear forward model", _between(2, 1000)),
     "chime.ridge": _p(0.001, "ridge penalty on the slopes of the local linear fits", _at_least(0.0)),
     "chime.slope": _p(5.0, "model competence = max(0, min(1, (1 - e^2) / exp(slope * e))) of the forward error e", _positive()),
     "chime.window": _p(200, "a model's competence is measured on its last N data points (leave-one-out)", _at_least(2)),
@@ -142,32 +142,72 @@ PARAMETERS: dict[str, Param] = {
 
 
 def parse_value(text: str) -> Any:
-    """Read a ``--set`` value: a TOML literal (``3``, ``0.5``, ``true``, ``[1, 2]``, ``"x"``) or a bare string."""
+    """Read a ``--set`` value: one TOML literal (``3``, ``0.5``, ``true``, ``[1, 2]``, ``"x"``) or a bare string.
+
+    Text that TOML reads as more than one value (a second line holding ``key = ...``) raises ValueError."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        doc = tomllib.loads(f"v = {text}")
     except tomllib.TOMLDecodeError:
+        if "\n" in text or "\r" in text:
+            raise ValueError(f"a value is one line, got {text!r}") from None
         return text
+    if list(doc) != ["v"]:
+        raise ValueError(f"a value is one TOML literal, got {text!r}")
+    return doc["v"]
+
+
+INT64 = (-(2 ** 63), 2 ** 63 - 1)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def integer(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
+    """``value`` as an int (a Python or numpy integer, nothing else: TypeError naming ``name``), checked to lie
+    in [low, high] (ConfigError naming ``name``)."""
+    if not _is_int(value):
+        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+    value = int(value)
+    if (low is not None and value < low) or (high is not None and value > high):
+        bound = (f"in [{low}, {high}]" if low is not None and high is not None
+                 else f">= {low}" if low is not None else f"<= {high}")
+        raise ConfigError(f"{name} must be {bound}, got {value}")
+    return value
 
 
 def coerce(key: str, value: Any, default: Any) -> Any:
-    """Convert ``value`` to the type of ``default`` or raise ConfigError naming ``key``."""
+    """Convert ``value`` to the type of ``default`` or raise ConfigError naming ``key``.
+
+    Numbers are finite, integers fit in 64 bits (numpy numbers count as numbers); a list of names holds
+    each name once; a string is read as a TOML literal first (a ``--set`` value) unless a string is expected."""
     kind = type(default)
     if isinstance(value, str) and kind is not str:
-        value = parse_value(value)
+        try:
+            value = parse_value(value)
+        except ValueError as e:
+            raise ConfigError(f"{key}: {e}") from None
     if kind is bool:
-        if isinstance(value, bool):
-            return value
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
     elif kind is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if isinstance(value, float) and value.is_integer():
+        if isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+            value = int(value)
+        if _is_int(value):
+            if not INT64[0] <= value <= INT64[1]:
+                raise ConfigError(f"{key}: expected an integer of at most 64 bits, got {value!r}")
             return int(value)
     elif kind is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-            return float(value)
+        if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+            if math.isfinite(value):
+                return float(value)
+            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
     elif kind in (list, tuple):
         if all(isinstance(d, str) for d in default):
             if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+                twice = sorted({v for v in value if list(value).count(v) > 1})
+                if twice:
+                    raise ConfigError(f"{key}: {', '.join(map(repr, twice))} given more than once")
                 return list(value)
             raise ConfigError(f"{key}: expected a list of names, got {value!r}")
         if isinstance(value, (list, tuple)) and len(value) == len(default):
@@ -205,7 +245,10 @@ def convert(key: str, value: Any, hint: Any) -> Any:
                 continue
         raise ConfigError(f"{key}: expected one of {', '.join(_type_name(a) for a in others)}, got {value!r}")
     if isinstance(value, str) and hint is not str:
-        value = parse_value(value)
+        try:
+            value = parse_value(value)
+        except ValueError as e:
+            raise ConfigError(f"{key}: {e}") from None
     if hint is float:
         if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
             if math.isfinite(value):
@@ -285,6 +328,8 @@ def parse_overrides(items: list[str]) -> dict[str, str]:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"--set expects key=value, got {item!r}")
+        if "\n" in item or "\r" in item:
+            raise ConfigError(f"--set takes one key=value on one line, got {item!r}")
         out[key.strip()] = value.strip()
     return out
 

@@ -39,7 +39,7 @@ import numpy as np
 
 from . import batch
 from .competence import goal_competence
-from .config import ConfigError
+from .config import ConfigError, integer
 from .envs.base import Environment
 from .interest import InterestMap
 from .memory import Memory
@@ -139,11 +139,12 @@ class Learner:
         self.episode += 1
 
     def run(self, episodes: int, callback: Callable[["Learner"], None] | None = None) -> "Learner":
-        """Run ``episodes`` episodes; ``callback(self)`` after each one."""
+        """Run ``episodes`` episodes (an integer >= 0); ``callback(self)`` after each one."""
+        episodes = integer("episodes", episodes, 0)
         if self.batch > 1 and callback is None:
-            self._advance(int(episodes))
+            self._advance(episodes)
             return self
-        for _ in range(int(episodes)):
+        for _ in range(episodes):
             self.step()
             if callback is not None:
                 callback(self)

@@ -31,7 +31,7 @@ from __future__ import annotations
 import sys
 import time
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -39,21 +39,38 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
-from ..config import ConfigError, to_toml
-from ..envs import env_class
+from ..algorithms import algorithm, build_learner, make_env_from, resolve_config, unused_keys
+from ..config import integer, to_toml
+from ..envs import Environment, env_class
 from ..evaluation import evaluate, load
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
-from ..store.checkpoint import CheckpointError, Checkpoints
-from ..files import atomic_path, write_json, write_text
+from ..store.checkpoint import Checkpoints, CorruptCheckpointError
+from ..store.results import is_finished, read_parquet
+from ..files import DamagedFileError, atomic_path, make_folder, read_json_object, write_json, write_text
+from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
 TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
 """The summary.json keys that differ between a run and the same run resumed."""
 
+LIMITS = {"episodes": (1, 10 ** 8), "eval_every": (1, 10 ** 8), "checkpoint_every": (1, 10 ** 8),
+          "seed": (0, 2 ** 63 - 1)}
+"""Ranges of a run's options.  Memory grows with the episodes (about 1 kB each, benchmarks/results/scaling.md),
+and episodes.parquet's list columns have 32-bit offsets: 10^8 episodes keeps both within reach."""
 
-class RunFolderError(ValueError):
-    """The output folder cannot be used (it exists and is not empty, or belongs to another run)."""
+
+@dataclass
+class RunState:
+    """What a run carries besides its learner, saved in every checkpoint: the metrics rows so far
+    (episode, space, error, error_std, error_raw, n_primitives, procedure_share), the index of the
+    next evaluation, the last evaluation's procedure pairs, and the seconds spent so far."""
+
+    rows: list = field(default_factory=list)
+    next_eval: int = 0
+    pairs: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+    eval_s: float = 0.0
+    checkpoint_s: float = 0.0
 
 
 @dataclass
@@ -67,79 +84,61 @@ class RunResult:
     resumed_from: int | None = None
 
 
-def check_out(out: Path) -> None:
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunFolderError(f"output folder {out} exists and is not empty; choose another --out or --resume it "
-                             "(nothing was overwritten)")
-
-
 def validate(env: str, algo: str, episodes: int, seed: int, eval_every: int, checkpoint_every: int = 1) -> None:
+    """Check a run's options: known names, integers (numpy's too) in :data:`LIMITS` (TypeError or ConfigError
+    naming the option)."""
     env_class(env)
     algorithm(algo)
-    for name, value, low in (("episodes", episodes, 1), ("eval_every", eval_every, 1), ("seed", seed, 0),
-                             ("checkpoint_every", checkpoint_every, 1)):
-        if int(value) < low:
-            raise ConfigError(f"{name} must be >= {low}, got {value}")
+    for name, value in (("episodes", episodes), ("eval_every", eval_every), ("seed", seed),
+                        ("checkpoint_every", checkpoint_every)):
+        integer(name, value, *LIMITS[name])
 
 
-def eval_points(episodes: int, every: int) -> list[int]:
-    """Episode counts at which the learner is tested: 0, every, 2 * every, ..., and the last episode."""
-    pts = list(range(0, episodes + 1, every))
-    if pts[-1] != episodes:
-        pts.append(episodes)
-    return pts
-
-
-def is_finished(out: Path) -> bool:
-    return (Path(out) / "summary.json").is_file()
-
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("sgim")
-    except PackageNotFoundError:
-        return "unknown"
+def eval_point(i: int, episodes: int, every: int) -> int | None:
+    """The episode count of the i-th test: 0, every, 2 * every, ..., and the last episode; None past it."""
+    n = -(-episodes // every)
+    return i * every if i < n else episodes if i == n else None
 
 
 def _stderr(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
 
 
-def check_same_run(out: Path, run_table: dict, config: dict) -> None:
-    """Raise RunFolderError when the run folder ``out`` was made with another env, algorithm, seed,
-    episodes, eval_every or parameters than asked (its config.toml is the reference)."""
-    try:
-        saved = tomllib.loads((out / "config.toml").read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise RunFolderError(f"{out}/config.toml is unreadable ({e}); nothing was changed") from None
-    old_run, old_params = saved.get("run", {}), saved.get("parameters", {})
-    for key, value in run_table.items():
-        if key != "checkpoint_every" and old_run.get(key) != value:
-            raise RunFolderError(f"run folder {out} was made with {key} = {old_run.get(key)!r}, not {value!r}; "
-                                 "give the same options to resume it (nothing was changed)")
-    defaults = resolve_config(run_table["env"], run_table["algorithm"])
-    for key in dict.fromkeys([*old_params, *config]):
-        was = old_params.get(key, defaults.get(key))   # a key added since the run was made: its default then
-        if was != config.get(key):
-            raise RunFolderError(f"run folder {out} was made with {key} = {was!r}, not "
-                                 f"{config.get(key)!r}; give the same options to resume it (nothing was changed)")
-
-
-def clean_temporaries(out: Path) -> None:
-    """Remove the half-written temporary files a killed run left (``.NAME.*.tmp``, see files.atomic_path)."""
-    for folder in (out, out / "checkpoints"):
-        if folder.is_dir():
-            for p in folder.glob(".*.tmp"):
-                p.unlink(missing_ok=True)
-
-
 def read_result(out: Path, status: str = "already finished") -> RunResult:
-    import json
+    """The results of the finished run folder ``out``; RunFolderError naming a file that cannot be read."""
+    try:
+        summary = read_json_object(out / "summary.json")
+        metrics = read_parquet(out / "metrics.parquet")
+    except DamagedFileError as e:
+        raise RunFolderError(f"{e}; nothing was changed") from None
+    return RunResult(out, summary, metrics, status)
 
-    return RunResult(out, json.loads((out / "summary.json").read_text()), pq.read_table(out / "metrics.parquet"),
-                     status)
+
+def _checkpoint_check(run_table: dict, digest: str, episodes: int):
+    """``check(root, meta, path)`` for Checkpoints.latest: RunFolderError for a checkpoint of another run
+    (env, algorithm, seed or configuration), CorruptCheckpointError for one that holds no learner of a run."""
+    def check(root, meta: dict, path: Path) -> None:
+        for key in ("env", "algorithm", "seed"):
+            if key in meta and meta[key] != run_table[key]:
+                raise RunFolderError(f"checkpoint {path} belongs to another run ({key} = {meta[key]!r}, not "
+                                     f"{run_table[key]!r}); move it away (nothing was changed)")
+        if "config" in meta and meta["config"] != digest:
+            raise RunFolderError(f"checkpoint {path} belongs to another run (its configuration is not the one in "
+                                 f"{path.parent.parent / 'config.toml'}); move it away (nothing was changed)")
+        learner = root.get("learner") if isinstance(root, dict) else None
+        if not (isinstance(learner, Learner) and isinstance(root.get("eval_env"), Environment)
+                and isinstance(root.get("run"), (RunState, dict)) and type(getattr(learner, "episode", None)) is int
+                and 0 < learner.episode <= episodes):
+            raise CorruptCheckpointError(f"{path}: does not hold a learner of this run")
+    return check
+
+
+def _restored_state(x) -> RunState:
+    """The RunState of a checkpoint (a dict in checkpoints written before RunState existed)."""
+    if isinstance(x, RunState):
+        return x
+    t = x["timings"]
+    return RunState(x["rows"], x["next_eval"], x["pairs"], t["wall"], t["eval"], t["checkpoint"])
 
 
 def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: int = 0, eval_every: int = 1000,
@@ -149,81 +148,100 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
     """Run ``algo`` on ``env`` for ``episodes`` episodes and write the run folder ``out``.
 
     ``progress(done, total)`` is called after each episode (after each batch with ``learner.batch`` > 1); ``notify(message)``
-    reports a skipped corrupted checkpoint (default: a line on stderr)."""
+    reports a skipped corrupted checkpoint or a parameter the algorithm does not use (default: a line on stderr).
+    Everything is checked before anything is written: the options (TypeError, ConfigError), the folder
+    (RunFolderError, OutputError).  The folder is locked for the run's life (:func:`folder_lock`)."""
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
+    if not isinstance(out, (str, Path)):
+        raise TypeError(f"out must be a path, got {out!r}")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise TypeError(f"overrides must be a dict of key: value, got {overrides!r}")
     out = Path(out)
     notify = notify or _stderr
     config = resolve_config(env, algo, overrides)
     run_table = {"env": env, "algorithm": algo, "seed": int(seed), "episodes": int(episodes),
                  "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
+    for key in unused_keys(algo, overrides or {}):
+        notify(f"{key} is not used by {algo}; it is recorded in config.toml but changes nothing")
+    if (out / "config.toml").exists() and not resume:
+        raise occupied_error(out)
+    if not (out / "config.toml").exists() and out.is_dir() and occupied(out):
+        raise (RunFolderError(f"{out} is not a run folder (no config.toml); nothing was changed") if resume
+               else occupied_error(out))
+    make_folder(out)
+    with folder_lock(out):
+        return _run_locked(env, algo, out, config, run_table, overrides, progress, resume, notify)
+
+
+def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify) -> RunResult:
+    episodes, eval_every, checkpoint_every = run_table["episodes"], run_table["eval_every"], run_table["checkpoint_every"]
     checkpoints = Checkpoints(out / "checkpoints")
     start = None
-    if resume and (out / "config.toml").is_file():
-        check_same_run(out, run_table, config)
+    if (out / "config.toml").exists():
+        if not resume:
+            raise occupied_error(out)
+        saved = check_same_run(out, run_table, config)
         if is_finished(out):
             return read_result(out)
         clean_temporaries(out)
-        start = checkpoints.latest(notify)
+        start = checkpoints.latest(notify, _checkpoint_check(run_table, config_digest(saved), episodes))
         if start is None and checkpoints.files():
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
-    elif resume and out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunFolderError(f"{out} is not a run folder (no config.toml); nothing was changed")
-    else:
-        check_out(out)
-
+    elif occupied(out):
+        raise occupied_error(out)
     if start is not None:
-        root, _, _ = start
-        learner, eval_env, state = root["learner"], root["eval_env"], root["run"]
-        if not isinstance(learner, Learner) or not 0 < learner.episode <= episodes:
-            raise CheckpointError(f"{start[2]} does not hold a learner of this run")
+        root = start[0]
+        learner, eval_env, state = root["learner"], root["eval_env"], _restored_state(root["run"])
+        digest = config_digest(saved)
     else:
-        learner = build_learner(algo, make_env_from(env, config), config, seed)
+        learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
         eval_env = make_env_from(env, config)
-        state = {"rows": [], "next_eval": 0, "pairs": {}, "timings": {"wall": 0.0, "eval": 0.0, "checkpoint": 0.0}}
-        out.mkdir(parents=True, exist_ok=True)
+        state = RunState()
+        clean_temporaries(out)
         given = {k: config[k] for k in (overrides or {})}
-        write_text(out / "config.toml", to_toml({"run": run_table, "overrides": given, "parameters": config}))
+        text = to_toml({"run": run_table, "overrides": given, "parameters": config})
+        digest = config_digest(tomllib.loads(text))
+        write_text(out / "config.toml", text)
     resumed_from = learner.episode if start is not None else None
 
     goals = load(env)
-    points = eval_points(episodes, eval_every)
-    timings = state["timings"]
-    meta = {"env": env, "algorithm": algo, "seed": int(seed), "sgim": _version()}
+    meta = {"env": env, "algorithm": algo, "seed": run_table["seed"], "config": digest}
     t0 = time.perf_counter()
-    wall0 = timings["wall"]
+    wall0 = state.wall_s
     while True:
-        if state["next_eval"] < len(points) and learner.episode == points[state["next_eval"]]:
+        if learner.episode == eval_point(state.next_eval, episodes, eval_every):
             te = time.perf_counter()
             scores = evaluate(learner, goals, eval_env)
             for space, s in scores.items():
-                state["rows"].append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
-                                      s.procedure_share])
-            state["pairs"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
-            state["next_eval"] += 1
-            timings["eval"] += time.perf_counter() - te
+                state.rows.append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
+                                   s.procedure_share])
+            state.pairs = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
+            state.next_eval += 1
+            state.eval_s += time.perf_counter() - te
         done = learner.episode == episodes
         if learner.episode != resumed_from and (done or (learner.episode > 0 and learner.episode % checkpoint_every == 0)):
             tc = time.perf_counter()
-            timings["wall"] = wall0 + (tc - t0)
+            state.wall_s = wall0 + (tc - t0)
             checkpoints.write(learner.episode, {"learner": learner, "eval_env": eval_env, "run": state}, meta)
-            timings["checkpoint"] += time.perf_counter() - tc
+            state.checkpoint_s += time.perf_counter() - tc
         if done:
             break
+        test = eval_point(state.next_eval, episodes, eval_every)
         stop = min(episodes, (learner.episode // checkpoint_every + 1) * checkpoint_every,
-                   points[state["next_eval"]] if state["next_eval"] < len(points) else episodes)
+                   test if test is not None else episodes)
         learner.run(min(stop - learner.episode, learner.batch))   # one episode, or up to a batch (learner.batch)
         if progress is not None:
             progress(learner.episode, episodes)
-    timings["wall"] = wall0 + (time.perf_counter() - t0)
+    state.wall_s = wall0 + (time.perf_counter() - t0)
     result = _write_results(out, learner, state, run_table)
     result.status = "resumed" if resumed_from is not None else "finished"
     result.resumed_from = resumed_from
     return result
 
 
-def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) -> RunResult:
+def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict) -> RunResult:
     """episodes.parquet, metrics.parquet, the run's figures, then summary.json (the end marker)."""
-    rows = state["rows"]
+    rows = state.rows
     metrics = pa.table({
         "episode": pa.array([r[0] for r in rows], pa.int64()),
         "space": pa.array([r[1] for r in rows], pa.string()),
@@ -237,14 +255,13 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
     write_parquet(out / "metrics.parquet", metrics)
     episodes = run_table["episodes"]
     last = [r for r in rows if r[0] == episodes]
-    t = state["timings"]
-    train = t["wall"] - t["eval"] - t["checkpoint"]
+    train = state.wall_s - state.eval_s - state.checkpoint_s
     summary = {
         **{k: v for k, v in run_table.items() if k != "checkpoint_every"},
-        "wall_time_s": round(t["wall"], 3),
+        "wall_time_s": round(state.wall_s, 3),
         "train_time_s": round(train, 3),
-        "eval_time_s": round(t["eval"], 3),
-        "checkpoint_time_s": round(t["checkpoint"], 3),
+        "eval_time_s": round(state.eval_s, 3),
+        "checkpoint_time_s": round(state.checkpoint_s, 3),
         "episodes_per_s": round(episodes / train, 1) if train > 0 else None,
         "final_error": {r[1]: r[2] for r in last},
         "final_error_raw": {r[1]: r[4] for r in last},
@@ -257,7 +274,7 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
         summary["demonstrations_requested"] = int((learner.memory.teacher[: learner.memory.n] >= 0).sum())
     uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
     if uses_procedures:
-        summary["hierarchy"] = state["pairs"]
+        summary["hierarchy"] = state.pairs
     if getattr(learner, "models", None) is not None:   # a dynamic task set (CHIME): every model event, the final models
         summary["discovered_models"] = learner.models.summary()
         summary["active_models"] = learner.models.active_models()

@@ -18,6 +18,11 @@ Folder layout (each folder is a run folder as ``sgim run`` writes it)::
     OUT/ENV/ALGO/seed-N                          without [sweep.set]
     OUT/ENV/ALGO/key=value[,key=value...]/seed-N with it, keys in file order
 
+A grid point whose folder name would be longer than :data:`NAME_MAX` bytes
+gets a short one instead, a readable prefix and a hash
+(``interest.split_threshold=50,explore.noi~1f3a9c0b2d4e``), and its folder
+holds ``variant.toml``, the full point.
+
 A relative ``out`` is taken from the sweep file's folder, so the same file
 always means the same folders wherever it is run from (``--out`` on the
 command line, relative to the current folder, overrides it).  Every run is
@@ -27,15 +32,24 @@ summary.json exists) and resumes unfinished ones from their checkpoints.
 Runs go to local processes (:class:`concurrent.futures.ProcessPoolExecutor`,
 forkserver or spawn context) or to an existing Dask distributed scheduler
 (``cluster="tcp://host:port"``), whose workers must see the same output
-folder (a shared file system) and have sgim installed.
+folder (a shared file system) and have sgim installed.  A local worker
+ignores SIGINT and ends when the sweep's process is gone (even killed by
+SIGKILL); an interrupted sweep ends its workers (a run's files are written
+atomically and its checkpoints survive any kill, so the next sweep resumes it).
 """
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import math
 import multiprocessing
 import os
 import queue
+import re
+import select
+import signal
+import threading
 import time
 import tomllib
 import uuid
@@ -45,14 +59,20 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..algorithms import algorithm, resolve_config
-from ..config import ConfigError
+from ..config import ConfigError, to_toml
 from ..envs import UnknownNameError, env_class
-from ..store.results import variant_label
-from .run import RunFolderError, check_same_run, is_finished, run_experiment, validate
+from ..files import DamagedFileError, check_folder, read_text, write_text
+from ..store.results import is_finished, variant_label
+from .folder import RunFolderError, check_same_run, in_use, occupied
+from .run import run_experiment, validate
 
 KEYS = ("envs", "algorithms", "seeds", "episodes", "eval_every", "checkpoint_every", "out", "set")
 REQUIRED = ("envs", "algorithms", "seeds", "episodes", "out")
 TOPIC = "sgim-sweep"
+NAME_MAX = 100
+"""Longest grid-point folder name (bytes) written as is; a longer one is shortened (see the module docstring)."""
+PATH_MAX = 4000
+"""Longest run folder path (bytes): room under Linux's 4096 for the files inside."""
 
 
 class SweepError(ConfigError):
@@ -115,9 +135,9 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     """Parse and check a sweep file (every combination's configuration is resolved); SweepError names the problem."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise SweepError(f"cannot read sweep file {path}: {e.strerror or e}") from None
+        data = tomllib.loads(read_text(path))
+    except DamagedFileError as e:
+        raise SweepError(f"sweep file: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise SweepError(f"sweep file {path} is not valid TOML: {e}") from None
     extra = [k for k in data if k != "sweep"]
@@ -182,7 +202,7 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
             validate(env, algo, episodes, 0, eval_every, checkpoint_every)
         except (ConfigError, UnknownNameError) as err:
             raise SweepError(f"sweep.set: {err}" if point else str(err)) from None
-        variant = variant_label(point)
+        variant = short_label(variant_label(point))
         folder = "/".join(p for p in (env, algo, variant) if p)
         if folder in labels and labels[folder] != point:
             raise SweepError(f"sweep.set: two grid points share the folder name {variant!r}")
@@ -193,9 +213,21 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     return Sweep(path, root, runs, grid)
 
 
+def short_label(label: str) -> str:
+    """``label`` when it has at most NAME_MAX bytes, else a readable prefix and 12 hex digits of its sha256."""
+    if len(label.encode()) <= NAME_MAX:
+        return label
+    prefix = label.encode()[: NAME_MAX - 13].decode(errors="ignore")
+    return f"{prefix}~{hashlib.sha256(label.encode()).hexdigest()[:12]}"
+
+
 def run_state(spec: RunSpec) -> str:
-    """"done", "resume" (a run folder of this run, unfinished) or "new"; SweepError if the folder is another's."""
+    """"done", "resume" (a run folder of this run, unfinished) or "new"; SweepError if the folder is another's
+    or in use by another process."""
     out = spec.out
+    if in_use(out):
+        raise SweepError(f"run folder {out} is in use by another sgim process; wait for it or stop it "
+                         "(nothing was started)")
     if (out / "config.toml").is_file():
         config = resolve_config(spec.env, spec.algorithm, spec.overrides)
         table = {"env": spec.env, "algorithm": spec.algorithm, "seed": spec.seed, "episodes": spec.episodes,
@@ -205,7 +237,7 @@ def run_state(spec: RunSpec) -> str:
         except RunFolderError as e:
             raise SweepError(str(e)) from None
         return "done" if is_finished(out) else "resume"
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+    if occupied(out):
         raise SweepError(f"{out} exists, is not empty and is not a run folder; move it away (nothing was started)")
     return "new"
 
@@ -214,9 +246,29 @@ def run_state(spec: RunSpec) -> str:
 _EVENTS = None
 
 
-def _init_local(events) -> None:
+def _init_local(events, parent: int) -> None:
+    """A local worker: events go to ``events``; SIGINT is ignored (the sweep ends its workers itself) and
+    the worker ends as soon as the sweep's process ``parent`` is gone."""
     global _EVENTS
     _EVENTS = events
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_end_with, args=(parent,), name="sgim-parent-watch", daemon=True).start()
+
+
+def _end_with(parent: int) -> None:
+    """Wait until the process ``parent`` has ended, then end this process at once (no orphan keeps running)."""
+    try:
+        fd = os.pidfd_open(parent)
+    except (AttributeError, OSError):        # no pidfd (not Linux >= 5.3): poll
+        while True:
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.5)
+    else:
+        select.select([fd], [], [])
+    os._exit(1)
 
 
 class _Reporter:
@@ -320,23 +372,66 @@ def run_local(specs: list[RunSpec], jobs: int, display, outcome: SweepOutcome) -
                                      "matplotlib.backends.backend_agg"])
     events = ctx.Queue()
     with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(specs))), mp_context=ctx,
-                             initializer=_init_local, initargs=(events,)) as pool:
+                             initializer=_init_local, initargs=(events, os.getpid())) as pool:
         try:
             _drive(specs, lambda s: pool.submit(run_one, s, "local"), _local_events(events), display, outcome)
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
+            _end_workers(pool)
             raise
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes (an interrupted sweep: their runs resume next time)."""
+    end = getattr(pool, "terminate_workers", None)    # Python >= 3.14
+    if end is not None:
+        end()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.join(5)
+
+
+ADDRESS = re.compile(r"^(tcp|tls|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.\-]+):([0-9]{1,5})$")
+"""A Dask scheduler address: ``tcp://HOST:PORT`` (or tls, ws, wss), HOST a name, an IPv4 or an [IPv6] address."""
+
+
+def check_cluster(address: str, timeout: float) -> None:
+    """SweepError unless ``address`` looks like a scheduler address and ``timeout`` is a number of seconds
+    in (0, 3600]."""
+    m = ADDRESS.match(address) if isinstance(address, str) else None
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise SweepError(f"--cluster: expected a Dask scheduler address like tcp://HOST:PORT, got {address!r}")
+    if not isinstance(timeout, (int, float)) or not math.isfinite(timeout) or not 0 < timeout <= 3600:
+        raise SweepError(f"--cluster-timeout must be a number of seconds in (0, 3600], got {timeout!r}")
+
+
+def _handshake(address: str, timeout: float) -> None:
+    """Open a Dask connection to ``address`` and exchange the handshake, all within ``timeout`` seconds
+    (``Client`` alone waits for ever on a server that accepts and never answers)."""
+    import asyncio
+
+    from distributed.comm import connect as dask_connect
+
+    async def probe():
+        comm = await dask_connect(address, timeout=timeout)
+        await comm.close()
+
+    asyncio.run(asyncio.wait_for(probe(), timeout))
 
 
 def connect(address: str, timeout: float = 5.0):
     """A ``distributed.Client`` of the scheduler at ``address``, or SweepError within about ``timeout`` seconds."""
+    check_cluster(address, timeout)
     try:
         from distributed import Client
     except ImportError:
         raise SweepError("--cluster needs the Dask 'distributed' package: pip install 'sgim[cluster]'") from None
     try:
+        _handshake(address, timeout)
         return Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except Exception as e:  # OSError / TimeoutError from the comm layer, ValueError for a malformed address
+    except (OSError, ValueError) as e:  # the comm layer's errors (TimeoutError is one), a malformed address
         reason = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise SweepError(f"no Dask scheduler answered at {address} within {timeout:g} s ({reason})") from None
 
@@ -357,8 +452,19 @@ def run_cluster(specs: list[RunSpec], client, display, outcome: SweepOutcome) ->
 
 def run_sweep(sweep: Sweep, jobs: int | None = None, cluster: str | None = None, display=None,
               cluster_timeout: float = 5.0) -> SweepOutcome:
-    """Run every unfinished run of ``sweep`` (see the module docstring); SweepError before anything starts."""
+    """Run every unfinished run of ``sweep`` (see the module docstring); SweepError (or OutputError for an
+    output root that cannot be written) before anything starts."""
+    check_folder(sweep.out)
+    for spec in sweep.runs:
+        if len(os.fsencode(spec.out)) > PATH_MAX:
+            raise SweepError(f"run folder {str(spec.out)[:60]}... is longer than {PATH_MAX} bytes; choose a shorter "
+                             "sweep.out (nothing was started)")
     states = {spec.label: run_state(spec) for spec in sweep.runs}
+    for spec in sweep.runs:
+        variant = spec.out.parent
+        if spec.overrides and variant.name != variant_label(spec.overrides) and not (variant / "variant.toml").exists():
+            write_text(variant / "variant.toml", to_toml({"variant": {"label": variant_label(spec.overrides)},
+                                                           "set": spec.overrides}))
     display = display or PlainDisplay(print)
     outcome = SweepOutcome(skipped=[s.label for s in sweep.runs if states[s.label] == "done"])
     todo = [s for s in sweep.runs if states[s.label] != "done"]

@@ -28,14 +28,20 @@ Hooks, for what is not structural:
 File format (:data:`VERSION` 1): an ordinary ``.npz`` (read with
 ``allow_pickle=False``) whose members are
 
-    __manifest__   JSON bytes: format, version, sha256, meta (episode, ...)
+    __manifest__   JSON bytes: format, version, sgim (the version that wrote it), sha256, meta (episode, ...)
     __tree__       JSON bytes: the object graph (node kinds below)
     __pool__/<i>   every small array (<= POOL_MAX elements) of one dtype, concatenated
     <path>         every larger array, named by its path in the graph, e.g. learner/memory/actions
 
 ``sha256`` covers the tree and every array member (name, dtype, shape,
-bytes).  A truncated or altered file fails with :class:`CorruptCheckpointError`;
-another format version with :class:`CheckpointVersionError`.
+bytes).  A truncated, altered or malformed file (not a regular file, a
+plain ``.npy``, a node of the wrong shape, a graph deeper than
+:data:`MAX_DEPTH`, objects that do not fit their classes) fails with
+:class:`CorruptCheckpointError`; another format version, or a file another
+sgim version wrote that this one cannot restore, with
+:class:`CheckpointVersionError`.  Decoding is a table of one function per
+node kind (``_Decoder.KINDS``), mirroring the encoder, each checking its
+node's shape.
 
 Tree nodes: JSON scalars are themselves (a non-finite float is
 ``{"$float": "nan"}``); a JSON list is a list; every other node is an object
@@ -56,10 +62,11 @@ import functools
 import hashlib
 import importlib
 import importlib.util
-import io
 import json
 import math
+import os
 import re
+import stat
 import sys
 import types
 import zipfile
@@ -74,6 +81,8 @@ from ..files import atomic_path
 FORMAT = "sgim-checkpoint"
 VERSION = 1
 POOL_MAX = 256
+MAX_DEPTH = 250
+"""Deepest object graph a checkpoint holds (a learner's is about 30 levels deep at 20,000 episodes)."""
 _BITGENS = {c.__name__: c for c in (np.random.PCG64, np.random.PCG64DXSM, np.random.MT19937,
                                     np.random.Philox, np.random.SFC64)}
 _RESERVED = object()
@@ -306,6 +315,8 @@ class _Encoder:
         k = id(x)
         if k in self.memo:
             return {"$ref": self.memo[k]}
+        if path.count("/") > MAX_DEPTH:
+            raise CheckpointError(f"cannot checkpoint {path[:80]}...: nested deeper than {MAX_DEPTH} levels")
         self.number(x)
         if t is np.ndarray:
             return self.array(x, path)
@@ -359,145 +370,273 @@ def _ordered(items) -> list:
 
 
 # ---------------------------------------------------------------- decoding
+def _bad(what: str, node) -> CorruptCheckpointError:
+    keys = f" with keys {', '.join(sorted(map(str, node))[:4])}" if isinstance(node, dict) else ""
+    return CorruptCheckpointError(f"malformed {what} node ({type(node).__name__}{keys})"[:120])
+
+
+def _is_int(v) -> bool:
+    return type(v) is int
+
+
+def _shape(v) -> bool:
+    return type(v) is list and all(_is_int(n) and n >= 0 for n in v)
+
+
 class _Decoder:
+    """The inverse of :class:`_Encoder`: one method per node kind (:data:`_Decoder.KINDS`), each checking the
+    node's shape; a node of the wrong shape, a bad reference or array, or a graph nested deeper than
+    :data:`MAX_DEPTH` raises CorruptCheckpointError."""
+
     def __init__(self, arrays) -> None:
         self.arrays = arrays
         self.objs: list[Any] = []
         self.restore: list[Any] = []
         self.pools: dict[int, np.ndarray] = {}
+        self.depth = 0
 
     def new(self, value=_RESERVED) -> int:
         self.objs.append(value)
         return len(self.objs) - 1
 
-    def member(self, key: str) -> np.ndarray:
-        try:
-            return self.arrays[key]
-        except KeyError:
-            raise CorruptCheckpointError(f"missing array {key!r}") from None
+    def member(self, key) -> np.ndarray:
+        if type(key) is not str or key not in self.arrays:
+            raise CorruptCheckpointError(f"missing array {str(key)[:60]!r}")
+        return self.arrays[key]
 
-    def pool(self, i: int) -> np.ndarray:
+    def block(self, i, offset, shape, count: int = 1) -> np.ndarray:
+        """``count`` arrays of ``shape`` from pool ``i`` at ``offset``, as one (count, *shape) block."""
+        if not (_is_int(i) and _is_int(offset) and offset >= 0 and _shape(shape) and _is_int(count) and count >= 0):
+            raise CorruptCheckpointError(f"malformed pool reference {[i, offset, shape, count]}"[:90])
         if i not in self.pools:
             self.pools[i] = self.member(f"__pool__/{i}")
-        return self.pools[i]
-
-    def array(self, node: dict) -> np.ndarray:
-        if "$pool" in node:
-            i, offset, shape = node["$pool"]
-            size = int(np.prod(shape, dtype=np.int64))
-            a = self.pool(i)[offset: offset + size].reshape(shape).copy()
-        else:
-            a = self.member(node["$array"])
-        if node.get("F"):
-            a = np.asfortranarray(a)
-        if node.get("ro"):
-            a.flags.writeable = False
-        return a
+        pool = self.pools[i]
+        size = int(np.prod(shape, dtype=np.int64)) * count
+        if pool.ndim != 1 or offset + size > pool.size:
+            raise CorruptCheckpointError(f"pool {i} holds {pool.size} values, not {offset + size}")
+        return pool[offset: offset + size].reshape([count, *shape])
 
     def dec(self, node):
-        if node is None or isinstance(node, (bool, int, str, float)):
+        if node is None or type(node) in (bool, int, str, float):
             return node
-        if isinstance(node, list):
-            out: list = []
-            self.new(out)
-            out.extend(self.dec(v) for v in node)
-            return out
-        if not isinstance(node, dict) or len([k for k in node if k.startswith("$")]) != 1:
-            raise CorruptCheckpointError(f"malformed node {str(node)[:80]}")
-        kind = next(k for k in node if k.startswith("$"))
-        v = node[kind]
-        if kind == "$float":
-            return float(v)
-        if kind == "$np":
-            return np.dtype(v).type(self.dec(node["v"]))
-        if kind == "$bytes":
-            return base64.b64decode(v)
-        if kind == "$path":
-            return Path(v)
-        if kind == "$dtype":
-            return np.dtype(v if isinstance(v, str) else [tuple(f) for f in v])
-        if kind == "$class":
-            return _lookup(v, "class")
-        if kind == "$func":
-            return _lookup(v, "function")
-        if kind == "$enum":
-            cls = _lookup(v, "class")
-            if not issubclass(cls, enum.Enum):
-                raise CheckpointError(f"refusing to restore {v!r}: not an enum")
-            return cls[node["name"]]
-        if kind == "$ref":
-            obj = self.objs[v] if isinstance(v, int) and 0 <= v < len(self.objs) else None
-            if obj is None or obj is _RESERVED:
-                raise CorruptCheckpointError(f"bad reference {v!r}")
-            return obj
-        if kind == "$arrays":
-            i, offset, shape, count = v
-            out = []
-            self.new(out)
-            size = int(np.prod(shape, dtype=np.int64))
-            block = self.pool(i)[offset: offset + count * size].reshape([count, *shape])
-            for row in block:
-                a = row.copy()
-                self.new(a)
-                out.append(a)
-            return out
-        if kind == "$dict":
-            d: dict = {}
-            self.new(d)
-            for key, val in v.items():
-                d[key] = self.dec(val)
-            return d
-        if kind == "$items":
-            d = {}
-            self.new(d)
-            for key, val in v:
-                k = self.dec(key)
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            raise CorruptCheckpointError(f"the object graph is nested deeper than {MAX_DEPTH} levels")
+        try:
+            if type(node) is list:
+                return self.list_(node)
+            if type(node) is not dict:
+                raise _bad("unknown", node)
+            kinds = [k for k in node if k.startswith("$")]
+            if len(kinds) != 1 or kinds[0] not in self.KINDS:
+                raise _bad("unknown", node)
+            return self.KINDS[kinds[0]](self, node[kinds[0]], node)
+        finally:
+            self.depth -= 1
+
+    # leaves
+    def float_(self, v, node):
+        if v not in ("nan", "inf", "-inf"):
+            raise _bad("$float", node)
+        return float(v)
+
+    def np_(self, v, node):
+        try:
+            dt = np.dtype(v) if type(v) is str else None
+        except TypeError:
+            dt = None
+        x = self.dec(node.get("v"))
+        kinds = {"b": (bool,), "i": (int,), "u": (int,), "f": (int, float)}
+        if dt is None or dt.kind not in kinds or dt.itemsize > 8 or type(x) not in kinds[dt.kind]:
+            raise _bad("$np", node)
+        try:
+            return dt.type(x)
+        except (OverflowError, ValueError):
+            raise _bad("$np", node) from None
+
+    def bytes_(self, v, node):
+        try:
+            return base64.b64decode(v, validate=True)
+        except (TypeError, ValueError):
+            raise _bad("$bytes", node) from None
+
+    def path_(self, v, node):
+        if type(v) is not str:
+            raise _bad("$path", node)
+        return Path(v)
+
+    def dtype_(self, v, node):
+        try:
+            dt = np.dtype(v if type(v) is str else [tuple(f) for f in v])
+        except (TypeError, ValueError):
+            raise _bad("$dtype", node) from None
+        if dt.hasobject:
+            raise CheckpointError("refusing to restore an object dtype")
+        return dt
+
+    def class_(self, v, node):
+        return _lookup(v, "class")
+
+    def func_(self, v, node):
+        return _lookup(v, "function")
+
+    def enum_(self, v, node):
+        cls = _lookup(v, "class")
+        if not issubclass(cls, enum.Enum):
+            raise CheckpointError(f"refusing to restore {v!r}: not an enum")
+        if type(node.get("name")) is not str or node["name"] not in cls.__members__:
+            raise _bad("$enum", node)
+        return cls[node["name"]]
+
+    def ref_(self, v, node):
+        obj = self.objs[v] if _is_int(v) and 0 <= v < len(self.objs) else None
+        if obj is None or obj is _RESERVED:
+            raise CorruptCheckpointError(f"bad reference {str(v)[:20]}")
+        return obj
+
+    # mutable containers and objects: numbered before their children (they may refer back to them)
+    def list_(self, node: list):
+        out: list = []
+        self.new(out)
+        for v in node:
+            out.append(self.dec(v))
+        return out
+
+    def arrays_(self, v, node):
+        if type(v) is not list or len(v) != 4:
+            raise _bad("$arrays", node)
+        out: list = []
+        self.new(out)
+        for row in self.block(v[0], v[1], v[2], v[3]):
+            a = row.copy()
+            self.new(a)
+            out.append(a)
+        return out
+
+    def dict_(self, v, node):
+        if type(v) is not dict:
+            raise _bad("$dict", node)
+        d: dict = {}
+        self.new(d)
+        for key, val in v.items():
+            d[key] = self.dec(val)
+        return d
+
+    def items_(self, v, node):
+        if type(v) is not list or not all(type(kv) is list and len(kv) == 2 for kv in v):
+            raise _bad("$items", node)
+        d: dict = {}
+        self.new(d)
+        for key, val in v:
+            k = self.dec(key)
+            try:
                 d[k] = self.dec(val)
-            return d
-        if kind == "$set":
-            s: set = set()
-            self.new(s)
-            s.update(self.dec(x) for x in v)
-            return s
-        if kind == "$obj":
-            cls = _lookup(v, "class")
-            obj = cls.__new__(cls)
-            self.new(obj)
-            for name in _transient(cls):
-                object.__setattr__(obj, name, None)
-            for name, val in node["attrs"].items():
-                object.__setattr__(obj, name, self.dec(val))
-            if callable(getattr(cls, "_checkpoint_restore", None)):
-                self.restore.append(obj)
-            return obj
-        # immutable or built-at-once nodes: numbered first, filled after their children
+            except TypeError:
+                raise _bad("$items", node) from None   # an unhashable key
+        return d
+
+    def set_(self, v, node):
+        if type(v) is not list:
+            raise _bad("$set", node)
+        s: set = set()
+        self.new(s)
+        for x in v:
+            try:
+                s.add(self.dec(x))
+            except TypeError:
+                raise _bad("$set", node) from None
+        return s
+
+    def obj_(self, v, node):
+        cls = _lookup(v, "class")
+        attrs = node.get("attrs")
+        if type(attrs) is not dict:
+            raise _bad("$obj", node)
+        obj = cls.__new__(cls)
+        self.new(obj)
+        for name in _transient(cls):
+            object.__setattr__(obj, name, None)
+        for name, val in attrs.items():
+            if not name.isidentifier():
+                raise _bad("$obj", node)
+            object.__setattr__(obj, name, self.dec(val))
+        if callable(getattr(cls, "_checkpoint_restore", None)):
+            self.restore.append(obj)
+        return obj
+
+    # immutable or built-at-once nodes: numbered first, filled after their children
+    def built(self, make):
         i = self.new()
-        if kind in ("$array", "$pool"):
-            obj = self.array(node)
-        elif kind == "$tuple":
-            obj = tuple(self.dec(x) for x in v)
-        elif kind == "$frozenset":
-            obj = frozenset(self.dec(x) for x in v)
-        elif kind == "$rng":
+        self.objs[i] = obj = make()
+        return obj
+
+    def array_(self, v, node):
+        def make():
+            if "$pool" in node:
+                if type(v) is not list or len(v) != 3:
+                    raise _bad("$pool", node)
+                a = self.block(v[0], v[1], v[2])[0].copy()
+            else:
+                a = self.member(v)
+            if node.get("F"):
+                a = np.asfortranarray(a)
+            if node.get("ro"):
+                a.flags.writeable = False
+            return a
+        return self.built(make)
+
+    def tuple_(self, v, node):
+        if type(v) is not list:
+            raise _bad("$tuple", node)
+        return self.built(lambda: tuple([self.dec(x) for x in v]))
+
+    def frozenset_(self, v, node):
+        if type(v) is not list:
+            raise _bad("$frozenset", node)
+        try:
+            return self.built(lambda: frozenset([self.dec(x) for x in v]))
+        except TypeError:
+            raise _bad("$frozenset", node) from None
+
+    def rng_(self, v, node):
+        def make():
             bg = self.dec(v)
             if not isinstance(bg, np.random.BitGenerator):
                 raise CorruptCheckpointError("a generator without a bit generator")
-            obj = np.random.Generator(bg)
-        elif kind == "$bitgen":
+            return np.random.Generator(bg)
+        return self.built(make)
+
+    def bitgen_(self, v, node):
+        def make():
             if v not in _BITGENS:
-                raise CheckpointError(f"refusing to restore bit generator {v!r}")
-            obj = _BITGENS[v]()
-            obj.state = self.dec(node["state"])
-        elif kind == "$seedseq":
+                raise CheckpointError(f"refusing to restore bit generator {str(v)[:40]!r}")
+            bg = _BITGENS[v]()
+            try:
+                bg.state = self.dec(node.get("state"))
+            except (TypeError, ValueError, KeyError):
+                raise _bad("$bitgen", node) from None
+            return bg
+        return self.built(make)
+
+    def seedseq_(self, v, node):
+        def make():
             f = self.dec(v)
-            obj = np.random.SeedSequence(f["entropy"], spawn_key=tuple(f["spawn_key"]), pool_size=f["pool_size"],
-                                         n_children_spawned=f["n_children_spawned"])
-        elif kind == "$hook":
-            obj = _hook_named(v).load(self.dec(node["state"]))
-        else:
-            raise CorruptCheckpointError(f"unknown node kind {kind}")
-        self.objs[i] = obj
-        return obj
+            try:
+                return np.random.SeedSequence(f["entropy"], spawn_key=tuple(f["spawn_key"]), pool_size=f["pool_size"],
+                                              n_children_spawned=f["n_children_spawned"])
+            except (TypeError, ValueError, KeyError):
+                raise _bad("$seedseq", node) from None
+        return self.built(make)
+
+    def hook_(self, v, node):
+        return self.built(lambda: _hook_named(v).load(self.dec(node.get("state"))))
+
+    KINDS: dict[str, Callable] = {
+        "$float": float_, "$np": np_, "$bytes": bytes_, "$path": path_, "$dtype": dtype_, "$class": class_,
+        "$func": func_, "$enum": enum_, "$ref": ref_, "$arrays": arrays_, "$dict": dict_, "$items": items_,
+        "$set": set_, "$obj": obj_, "$array": array_, "$pool": array_, "$tuple": tuple_,
+        "$frozenset": frozenset_, "$rng": rng_, "$bitgen": bitgen_, "$seedseq": seedseq_, "$hook": hook_,
+    }
 
 
 def encode(root) -> tuple[Any, dict[str, np.ndarray]]:
@@ -507,12 +646,24 @@ def encode(root) -> tuple[Any, dict[str, np.ndarray]]:
     return tree, e.members()
 
 
+RESTORE_ERRORS = (AttributeError, KeyError, TypeError, ValueError, IndexError)
+"""What a class's ``_checkpoint_restore`` or a hook raises on a restored object that lacks what it needs."""
+
+
 def decode(tree, arrays) -> Any:
-    """Inverse of :func:`encode`: rebuild the object graph, then run the classes' ``_checkpoint_restore``."""
+    """Inverse of :func:`encode`: rebuild the object graph, then run the classes' ``_checkpoint_restore``.
+
+    A tree that does not have the shape :func:`encode` writes raises CorruptCheckpointError."""
     d = _Decoder(arrays)
-    root = d.dec(tree)
-    for obj in d.restore:
-        obj._checkpoint_restore()
+    try:
+        root = d.dec(tree)
+        for obj in d.restore:
+            obj._checkpoint_restore()
+    except CheckpointError:
+        raise
+    except RESTORE_ERRORS as e:
+        raise CorruptCheckpointError(f"the restored objects do not fit together ({type(e).__name__}: "
+                                     f"{str(e)[:80]})") from None
     return root
 
 
@@ -530,62 +681,94 @@ def _json_bytes(x) -> np.ndarray:
     return np.frombuffer(json.dumps(x, separators=(",", ":"), allow_nan=False).encode(), dtype=np.uint8)
 
 
-def _write(f, root, meta: dict | None) -> None:
-    tree, members = encode(root)
-    tree_bytes = json.dumps(tree, separators=(",", ":"), allow_nan=False).encode()
-    manifest = {"format": FORMAT, "version": VERSION, "sha256": _digest(tree_bytes, members), "meta": meta or {}}
-    np.savez(f, __manifest__=_json_bytes(manifest), __tree__=np.frombuffer(tree_bytes, dtype=np.uint8), **members)
+def sgim_version() -> str:
+    """The installed sgim's version ("unknown" when it is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sgim")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def save(path: str | Path, root, meta: dict | None = None) -> int:
     """Write ``root`` to the checkpoint file ``path`` atomically; returns its size in bytes."""
     path = Path(path)
+    tree, members = encode(root)
+    tree_bytes = json.dumps(tree, separators=(",", ":"), allow_nan=False).encode()
+    manifest = {"format": FORMAT, "version": VERSION, "sgim": sgim_version(), "sha256": _digest(tree_bytes, members),
+                "meta": meta or {}}
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        _write(f, root, meta)
+        np.savez(f, __manifest__=_json_bytes(manifest), __tree__=np.frombuffer(tree_bytes, dtype=np.uint8), **members)
     return path.stat().st_size
 
 
-def read_manifest(path: str | Path) -> dict:
-    """The manifest of a checkpoint (format, version, sha256, meta) after checking format and version."""
+_READ_ERRORS = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, RecursionError)
+
+
+def _members(path: Path, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """The arrays of the ``.npz`` file ``path`` (only ``names`` when given); CorruptCheckpointError when it is
+    not a regular file or not an ``.npz`` readable without pickle."""
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise CorruptCheckpointError(f"{path}: not a regular file")
         with np.load(path, allow_pickle=False) as z:
-            manifest = json.loads(z["__manifest__"].tobytes())
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as e:
-        raise CorruptCheckpointError(f"{path}: unreadable ({type(e).__name__}: {e})") from None
+            if not isinstance(z, np.lib.npyio.NpzFile):
+                raise CorruptCheckpointError(f"{path}: a single .npy array, not a checkpoint")
+            missing = [n for n in names or () if n not in z.files]
+            if missing:
+                raise CorruptCheckpointError(f"{path}: not an sgim checkpoint (no {missing[0]})")
+            return {k: z[k] for k in (names or z.files)}
+    except AttributeError:                  # np.load gave a plain array (a .npy file): no context manager
+        raise CorruptCheckpointError(f"{path}: a single .npy array, not a checkpoint") from None
+    except _READ_ERRORS as e:
+        raise CorruptCheckpointError(f"{path}: unreadable ({type(e).__name__}: {str(e)[:80]})") from None
+
+
+def _json(data: np.ndarray, what: str, path: Path):
+    try:
+        return json.loads(data.tobytes())
+    except (ValueError, RecursionError) as e:       # JSONDecodeError, bad UTF-8, nested too deep
+        raise CorruptCheckpointError(f"{path}: bad {what} ({type(e).__name__}: {str(e)[:60]})") from None
+
+
+def read_manifest(path: str | Path) -> dict:
+    """The manifest of a checkpoint (format, version, sgim, sha256, meta) after checking format and version."""
+    path = Path(path)
+    manifest = _json(_members(path, ("__manifest__",))["__manifest__"], "manifest", path)
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise CorruptCheckpointError(f"{path}: not an sgim checkpoint")
     if manifest.get("version") != VERSION:
         raise CheckpointVersionError(f"{path} has checkpoint format version {manifest.get('version')!r}; this sgim "
                                      f"reads version {VERSION} only: refusing to resume (nothing was changed)")
+    if not isinstance(manifest.get("meta", {}), dict):
+        raise CorruptCheckpointError(f"{path}: malformed manifest")
     return manifest
 
 
 def load(path: str | Path) -> tuple[Any, dict]:
     """Read and verify a checkpoint: returns ``(root, meta)``.
 
-    Raises :class:`CorruptCheckpointError` (truncated, altered, unreadable) or
-    :class:`CheckpointVersionError` (another format version)."""
+    Raises :class:`CorruptCheckpointError` (truncated, altered, unreadable, malformed) or
+    :class:`CheckpointVersionError` (another format version, or written by another sgim version whose
+    checkpoint this one cannot restore)."""
+    path = Path(path)
     manifest = read_manifest(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            members = {k: z[k] for k in z.files if k not in ("__manifest__", "__tree__")}
-            tree_bytes = z["__tree__"].tobytes()
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
-        raise CorruptCheckpointError(f"{path}: unreadable ({type(e).__name__}: {e})") from None
+    members = _members(path)
+    tree_bytes = members.pop("__tree__").tobytes()
+    members.pop("__manifest__")
     if _digest(tree_bytes, members) != manifest.get("sha256"):
         raise CorruptCheckpointError(f"{path}: checksum mismatch")
     try:
-        tree = json.loads(tree_bytes)
-    except json.JSONDecodeError as e:
-        raise CorruptCheckpointError(f"{path}: bad tree ({e})") from None
-    return decode(tree, members), manifest.get("meta", {})
-
-
-def dumps(root) -> bytes:
-    """``root`` as checkpoint bytes (what :func:`save` writes)."""
-    buf = io.BytesIO()
-    _write(buf, root, None)
-    return buf.getvalue()
+        return decode(_json(np.frombuffer(tree_bytes, np.uint8), "tree", path), members), manifest.get("meta", {})
+    except CheckpointError as e:
+        reason = str(e).removeprefix(f"{path}: ")
+        written = manifest.get("sgim") or manifest.get("meta", {}).get("sgim")
+        if written and written != sgim_version():
+            raise CheckpointVersionError(f"{path} was written by sgim {written} and this sgim {sgim_version()} "
+                                         f"cannot restore it ({reason}); resume it with sgim {written} "
+                                         "(nothing was changed)") from None
+        raise CorruptCheckpointError(f"{path}: {reason}") from None
 
 
 # ------------------------------------------------------------ a run's folder
@@ -597,6 +780,15 @@ class Checkpoints:
     def __init__(self, folder: str | Path, keep: int = 2) -> None:
         self.folder = Path(folder)
         self.keep = max(1, int(keep))
+
+    def check(self) -> None:
+        """CheckpointError when the folder is not a folder, or a checkpoint's name is taken by a folder
+        (the next write would fail)."""
+        if (self.folder.exists() or self.folder.is_symlink()) and not self.folder.is_dir():
+            raise CheckpointError(f"{self.folder} is not a folder; move it away (nothing was changed)")
+        for path in self.files():
+            if path.is_dir():
+                raise CheckpointError(f"checkpoint {path} is a folder; move it away (nothing was changed)")
 
     def files(self) -> list[Path]:
         """Checkpoint files, newest (highest episode) first."""
@@ -610,17 +802,23 @@ class Checkpoints:
         path = self.folder / f"ckpt-{int(episode):09d}.npz"
         size = save(path, root, {"episode": int(episode), **(meta or {})})
         for old in self.files()[self.keep:]:
-            old.unlink(missing_ok=True)
+            if not old.is_dir():
+                old.unlink(missing_ok=True)
         return path, size
 
-    def latest(self, notify: Callable[[str], None] = print) -> tuple[Any, dict, Path] | None:
+    def latest(self, notify: Callable[[str], None] = print,
+               check: Callable[[Any, dict, Path], None] | None = None) -> tuple[Any, dict, Path] | None:
         """The newest good checkpoint ``(root, meta, path)``, or None when there is none.
 
-        A corrupted one is reported by ``notify`` in one line and skipped; a
-        checkpoint of another format version raises CheckpointVersionError."""
+        A corrupted one (or one whose root ``check(root, meta, path)`` finds malformed by raising
+        CorruptCheckpointError) is reported by ``notify`` in one line and skipped; a checkpoint of another
+        format version raises CheckpointVersionError, and whatever else ``check`` raises propagates."""
+        self.check()
         for path in self.files():
             try:
                 root, meta = load(path)
+                if check is not None:
+                    check(root, meta, path)
             except CheckpointVersionError:
                 raise
             except CorruptCheckpointError as e:

@@ -1,7 +1,8 @@
 """Results of many runs: every finished run folder under a root, read with pyarrow.
 
 A run folder is finished when it holds summary.json (written last, see
-:mod:`sgim.experiments.run`).  Runs are grouped by (env, algorithm, variant,
+:mod:`sgim.experiments.run`), metrics.parquet and episodes.parquet; one whose
+files are damaged is left out with a warning naming the file.  Runs are grouped by (env, algorithm, variant,
 episodes), the variant being the parameters given with ``--set`` or a
 sweep's grid (config.toml's ``[overrides]``, as ``key=value,...``).  The
 final error of a group in a space is the mean over its seeds of each run's
@@ -12,12 +13,12 @@ test error at its last episode, with the standard error of the mean
 
 from __future__ import annotations
 
-import json
 import math
 import re
-import tomllib
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -57,23 +58,81 @@ def variant_label(overrides: dict) -> str:
     return ",".join(f"{k}={literal(v)}" for k, v in overrides.items())
 
 
-def find_runs(root: str | Path) -> tuple[list[RunInfo], list[Path]]:
-    """Finished runs under ``root`` (sorted by path) and the unfinished run folders (config.toml, no summary)."""
+FINISHED = ("summary.json", "metrics.parquet", "episodes.parquet")
+"""The files of a finished run folder (summary.json is written last)."""
+
+
+def is_finished(folder: str | Path) -> bool:
+    """True when the run folder holds every output of a finished run (:data:`FINISHED`)."""
+    return all((Path(folder) / name).is_file() for name in FINISHED)
+
+
+def read_parquet(path: str | Path, columns: list[str] | None = None):
+    """A Parquet file as a pyarrow Table; DamagedFileError naming the file when it is not Parquet (or lacks
+    ``columns``)."""
+    import pyarrow as pa
+
+    from ..files import DamagedFileError, read_bytes
+
+    try:
+        return pq.read_table(pa.BufferReader(read_bytes(path)), columns=columns)
+    except (pa.ArrowException, OSError, KeyError) as e:
+        raise DamagedFileError(f"{path} is not a readable Parquet file ({str(e).splitlines()[0][:80]})") from None
+
+
+def _check_parquet(path: Path, columns: tuple[str, ...]) -> None:
+    import pyarrow as pa
+
+    from ..files import DamagedFileError
+
+    try:
+        names = pq.read_schema(path).names
+    except (pa.ArrowException, OSError) as e:
+        raise DamagedFileError(f"{path} is not a readable Parquet file ({str(e).splitlines()[0][:80]})") from None
+    missing = [c for c in columns if c not in names]
+    if missing:
+        raise DamagedFileError(f"{path} has no column {missing[0]!r}")
+
+
+def read_run(folder: Path, root: Path) -> RunInfo:
+    """The finished run folder ``folder`` (under ``root``); DamagedFileError naming a file that is not what a
+    run writes (config.toml, summary.json, metrics.parquet, episodes.parquet)."""
+    from ..files import DamagedFileError, read_json_object, read_toml
+
+    cfg = read_toml(folder / "config.toml")
+    run = cfg.get("run")
+    if not isinstance(run, dict) or not isinstance(cfg.get("overrides", {}), dict):
+        raise DamagedFileError(f"{folder / 'config.toml'} has no [run] table")
+    for key, kind in (("env", str), ("algorithm", str), ("seed", int), ("episodes", int)):
+        if not isinstance(run.get(key), kind) or isinstance(run.get(key), bool):
+            raise DamagedFileError(f"{folder / 'config.toml'}: run.{key} is missing or of the wrong type")
+    summary = read_json_object(folder / "summary.json")
+    _check_parquet(folder / "metrics.parquet", ("episode", "space", "error"))
+    _check_parquet(folder / "episodes.parquet", ("episode", "task", "strategy", "teacher"))
+    return RunInfo(folder, str(folder.relative_to(root)) if folder != root else ".", run["env"], run["algorithm"],
+                   run["seed"], run["episodes"], variant_label(cfg.get("overrides", {})), summary)
+
+
+def find_runs(root: str | Path, notify: Callable[[str], None] | None = None) -> tuple[list[RunInfo], list[Path]]:
+    """Finished runs under ``root`` (sorted by path) and the unfinished run folders (config.toml, not every
+    output).  A finished folder with a damaged file is left out and reported by ``notify`` in one line
+    naming the file (default: a warning line on stderr)."""
+    from ..files import DamagedFileError
+
     root = Path(root)
+    notify = notify or (lambda m: print(f"warning: {m}", file=sys.stderr))
     runs, unfinished = [], []
     for config in sorted(root.rglob("config.toml"), key=_natural):
         folder = config.parent
         if "report" in folder.relative_to(root).parts:
             continue
-        if not (folder / "summary.json").is_file() or not (folder / "metrics.parquet").is_file():
+        if not is_finished(folder):
             unfinished.append(folder)
             continue
-        cfg = tomllib.loads(config.read_text())
-        summary = json.loads((folder / "summary.json").read_text())
-        run = cfg.get("run", {})
-        runs.append(RunInfo(folder, str(folder.relative_to(root)) if folder != root else ".", run["env"],
-                            run["algorithm"], int(run["seed"]), int(run["episodes"]),
-                            variant_label(cfg.get("overrides", {})), summary))
+        try:
+            runs.append(read_run(folder, root))
+        except DamagedFileError as e:
+            notify(f"skipped the run {folder}: {e}")
     return runs, unfinished
 
 
@@ -84,7 +143,7 @@ def _natural(path: Path) -> list:
 
 def metrics(run: RunInfo):
     """The run's metrics.parquet as a pyarrow Table."""
-    return pq.read_table(run.path / "metrics.parquet", columns=["episode", "space", "error"])
+    return read_parquet(run.path / "metrics.parquet", columns=["episode", "space", "error"])
 
 
 def records(runs: list[RunInfo], curves: bool = False) -> list[dict]:
@@ -98,8 +157,14 @@ def records(runs: list[RunInfo], curves: bool = False) -> list[dict]:
         errors = np.asarray(table.column("error"))
         for i in np.flatnonzero(keep):
             out.append({"env": run.env, "algorithm": run.algorithm, "variant": run.variant, "seed": run.seed,
-                        "space": spaces[i], "episode": int(episode[i]), "error": float(errors[i]), "run": run.rel})
+                        "space": spaces[i], "episode": int(episode[i]), "error": _finite(errors[i]), "run": run.rel})
     return out
+
+
+def _finite(x) -> float | None:
+    """A float, or None where it is not finite (JSON has no NaN: null)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
 
 
 def sem(values) -> float:
@@ -119,7 +184,7 @@ def aggregate(runs: list[RunInfo]) -> list[dict]:
         mine = [r for r in finals if r["run"] in rels]
         speeds = [m.summary.get("episodes_per_s") for m in members if m.summary.get("episodes_per_s") is not None]
         for space in dict.fromkeys(r["space"] for r in mine):
-            errors = [r["error"] for r in mine if r["space"] == space]
+            errors = [math.nan if r["error"] is None else r["error"] for r in mine if r["space"] == space]
             rows.append({"env": key[0], "algorithm": key[1], "variant": key[2], "episodes": key[3], "space": space,
                          "seeds": len(errors), "mean": float(np.mean(errors)), "sem": sem(errors),
                          "episodes_per_s": float(np.mean(speeds)) if speeds else float("nan")})
