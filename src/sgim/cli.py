@@ -16,9 +16,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import List, Optional
 
-import click
 import typer
 from typer.core import TyperGroup
+
+try:
+    from typer import TyperException as _UsageError      # typer >= 0.2x has its own click
+except ImportError:                                       # older typer: click's
+    from click import ClickException as _UsageError
 
 from .config import ConfigError, parse_overrides
 from .envs import UnknownNameError
@@ -73,10 +77,22 @@ def _one_line(message: str) -> str:
     return re.sub(r"'([^']{40})[^']{20,}'", r"'\1...'", message)
 
 
+def _usage(e) -> str:
+    """A usage error (a bad or missing option, an unknown command) as one line naming the option."""
+    ctx, param = getattr(e, "ctx", None), getattr(e, "param", None)
+    opts = list(getattr(param, "opts", None) or [])
+    message = e.format_message()
+    if type(e).__name__ == "MissingParameter" and opts:
+        message = f"missing option {'/'.join(opts)}"
+    elif opts and not any(o in message for o in opts):
+        message = f"{'/'.join(opts)}: {message}"
+    return f"{ctx.command_path if ctx is not None else 'sgim'}: {_one_line(message)}"
+
+
 class _Commands(TyperGroup):
     """The ``sgim`` group: expected errors and usage errors as one line and exit 2, interrupts as exit 130."""
 
-    def invoke(self, ctx: click.Context):
+    def invoke(self, ctx):
         try:
             return super().invoke(ctx)
         except _expected() as e:
@@ -91,11 +107,11 @@ class _Commands(TyperGroup):
         with _signals():
             try:
                 code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-            except click.ClickException as e:
-                where = f"{e.ctx.command_path}: " if getattr(e, "ctx", None) is not None else ""
-                typer.echo(f"error: {where}{_one_line(e.format_message())}", err=True)
-                code = e.exit_code
-            except click.exceptions.Abort:
+            except _UsageError as e:
+                if e.format_message():              # (no arguments: the help was printed)
+                    typer.echo(f"error: {_usage(e)}", err=True)
+                code = getattr(e, "exit_code", 2)
+            except typer.Abort:
                 typer.echo("interrupted", err=True)
                 code = 130
         code = code if isinstance(code, int) else 0

@@ -42,6 +42,20 @@ def check_folder(path: str | Path) -> Path:
     """Check, creating nothing, that ``path`` is or can be made a writable folder; OutputError says why not
     (a file on the way, a dangling symlink or a loop, a name too long, a folder that cannot be written)."""
     path = Path(path)
+    try:
+        return _check_folder(path)
+    except OSError as e:
+        if isinstance(e, OutputError):
+            raise
+        raise OutputError(f"output folder {path}: {_why(e)}") from None
+
+
+def _check_folder(path: Path) -> Path:
+    limit = _name_max(Path(path.anchor or "."))
+    for part in path.parts:
+        if len(os.fsencode(part)) > limit:
+            raise OutputError(f"output folder {path}: the name {part[:40]!r}... is longer than the file system "
+                              f"allows ({limit} bytes)")
     if path.is_symlink() and not path.exists():
         try:
             os.stat(path)
@@ -49,14 +63,9 @@ def check_folder(path: str | Path) -> Path:
         except OSError as e:
             why = "a symlink loop" if e.errno == errno.ELOOP else f"a symlink to a missing target ({os.readlink(path)})"
         raise OutputError(f"output folder {path} is {why}")
-    existing = next((p for p in (path, *path.parents) if p.exists() or p.is_symlink()), Path("/"))
+    existing = next((p for p in (path, *path.parents) if p.exists() or p.is_symlink()), Path("."))
     if not existing.is_dir():
         raise OutputError(f"output folder {path}: {existing} is a file, not a folder")
-    limit = _name_max(existing)
-    for part in path.relative_to(existing).parts if existing != path else ():
-        if len(os.fsencode(part)) > limit:
-            raise OutputError(f"output folder {path}: the name {part[:40]!r}... is longer than the file system "
-                              f"allows ({limit} bytes)")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise OutputError(f"output folder {path}: {existing} is not writable")
     return path

@@ -47,7 +47,7 @@ from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError
 from ..store.results import is_finished, read_parquet
-from ..files import DamagedFileError, atomic_path, make_folder, read_json_object, write_json, write_text
+from ..files import DamagedFileError, atomic_path, check_folder, make_folder, read_json_object, write_json, write_text
 from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
 TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
@@ -163,6 +163,7 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
                  "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
     for key in unused_keys(algo, overrides or {}):
         notify(f"{key} is not used by {algo}; it is recorded in config.toml but changes nothing")
+    check_folder(out)
     if (out / "config.toml").exists() and not resume:
         raise occupied_error(out)
     if not (out / "config.toml").exists() and out.is_dir() and occupied(out):

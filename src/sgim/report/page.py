@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 import pyarrow.parquet as pq
 
-from ..files import atomic_path, write_text
+from ..files import atomic_path, check_folder, make_folder, write_text
 from ..store.results import RunInfo, aggregate, find_runs, format_table
 from . import episodes, figures
 
@@ -198,11 +198,11 @@ def build_report(root: str | Path, out: str | Path | None = None, goals_per_spac
                  notify: Callable[[str], None] = print) -> Report:
     """Write ``out`` (default ROOT/report)/index.html and its PNGs; see the module docstring."""
     root = Path(root)
-    out = Path(out) if out is not None else root / "report"
-    runs, unfinished = find_runs(root)
+    out = check_folder(Path(out) if out is not None else root / "report")
+    runs, unfinished = find_runs(root, notify)
     if not runs:
         raise FileNotFoundError(f"no finished run folder under {root}")
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     labels = sorted({r.label for r in runs})
     colour = figures.colours(labels)
     report = Report(out / "index.html")

@@ -48,7 +48,7 @@ Tree nodes: JSON scalars are themselves (a non-finite float is
 with one ``$kind`` key: ``$tuple $set $frozenset $dict $items $np $dtype
 $bytes $path $array $pool $arrays $rng $bitgen $seedseq $enum $class $func $obj
 $hook $ref`` (``$arrays``: a list of small arrays of one shape and dtype,
-stored as one block).  Identity-bearing nodes (containers, objects, arrays, generators,
+stored as one block; array nodes record their dtype, checked against the member's).  Identity-bearing nodes (containers, objects, arrays, generators,
 hooks) are numbered in depth-first pre-order, identically when saving and
 loading, and ``{"$ref": n}`` points back at node n.  Arrays that are views of
 one another are stored as independent copies.
@@ -246,7 +246,7 @@ class _Encoder:
                     self.memo.update(zip(ids, range(base, base + len(x))))
                     self.keep.extend(x)
                     pool, offset = self.pooled(a0.dtype.str, np.stack(x).reshape(-1))
-                    return {"$arrays": [pool, offset, list(a0.shape), len(x)]}
+                    return {"$arrays": [pool, offset, list(a0.shape), len(x), a0.dtype.str]}
         return [self.enc(v, f"{path}/{i}") for i, v in enumerate(x)]
 
     def key(self, path: str) -> str:
@@ -263,11 +263,13 @@ class _Encoder:
         fortran = a.ndim > 1 and a.flags.f_contiguous and not a.flags.c_contiguous
         data = np.ascontiguousarray(a)
         if a.size <= POOL_MAX and a.dtype.fields is None:
-            node["$pool"] = [*self.pooled(a.dtype.str, data.reshape(-1)), list(a.shape)]
+            node["$pool"] = [*self.pooled(a.dtype.str, data.reshape(-1)), list(a.shape), a.dtype.str]
         else:
             key = self.key(path)
             self.arrays[key] = data
             node["$array"] = key
+            node["dt"] = data.dtype.str if data.dtype.fields is None else data.dtype.descr
+            node["shape"] = list(data.shape)
         if not a.flags.writeable:
             node["ro"] = True
         if fortran:
@@ -399,18 +401,29 @@ class _Decoder:
         self.objs.append(value)
         return len(self.objs) - 1
 
-    def member(self, key) -> np.ndarray:
+    def member(self, key, dt=None, shape=None) -> np.ndarray:
+        """The array member ``key``, checked to have the dtype ``dt`` and ``shape`` the tree records (when it
+        records them)."""
         if type(key) is not str or key not in self.arrays:
             raise CorruptCheckpointError(f"missing array {str(key)[:60]!r}")
-        return self.arrays[key]
+        a = self.arrays[key]
+        if shape is not None and list(a.shape) != shape:
+            raise CorruptCheckpointError(f"array {key!r} has shape {a.shape}, not the recorded {str(shape)[:40]}")
+        if dt is not None:
+            recorded = a.dtype.str if a.dtype.fields is None else a.dtype.descr
+            if json.loads(json.dumps(recorded)) != dt:
+                raise CorruptCheckpointError(f"array {key!r} has dtype {a.dtype}, not the recorded {str(dt)[:40]}")
+        return a
 
-    def block(self, i, offset, shape, count: int = 1) -> np.ndarray:
+    def block(self, i, offset, shape, count: int = 1, dt=None) -> np.ndarray:
         """``count`` arrays of ``shape`` from pool ``i`` at ``offset``, as one (count, *shape) block."""
         if not (_is_int(i) and _is_int(offset) and offset >= 0 and _shape(shape) and _is_int(count) and count >= 0):
             raise CorruptCheckpointError(f"malformed pool reference {[i, offset, shape, count]}"[:90])
         if i not in self.pools:
-            self.pools[i] = self.member(f"__pool__/{i}")
+            self.pools[i] = self.member(f"__pool__/{i}", dt)
         pool = self.pools[i]
+        if dt is not None and pool.dtype.str != dt:
+            raise CorruptCheckpointError(f"pool {i} has dtype {pool.dtype}, not the recorded {str(dt)[:20]}")
         size = int(np.prod(shape, dtype=np.int64)) * count
         if pool.ndim != 1 or offset + size > pool.size:
             raise CorruptCheckpointError(f"pool {i} holds {pool.size} values, not {offset + size}")
@@ -503,11 +516,11 @@ class _Decoder:
         return out
 
     def arrays_(self, v, node):
-        if type(v) is not list or len(v) != 4:
+        if type(v) is not list or len(v) not in (4, 5):
             raise _bad("$arrays", node)
         out: list = []
         self.new(out)
-        for row in self.block(v[0], v[1], v[2], v[3]):
+        for row in self.block(*v):
             a = row.copy()
             self.new(a)
             out.append(a)
@@ -573,11 +586,11 @@ class _Decoder:
     def array_(self, v, node):
         def make():
             if "$pool" in node:
-                if type(v) is not list or len(v) != 3:
+                if type(v) is not list or len(v) not in (3, 4):
                     raise _bad("$pool", node)
-                a = self.block(v[0], v[1], v[2])[0].copy()
+                a = self.block(v[0], v[1], v[2], 1, *v[3:])[0].copy()
             else:
-                a = self.member(v)
+                a = self.member(v, node.get("dt"), node.get("shape"))
             if node.get("F"):
                 a = np.asfortranarray(a)
             if node.get("ro"):
@@ -712,15 +725,16 @@ def _members(path: Path, names: tuple[str, ...] | None = None) -> dict[str, np.n
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):
             raise CorruptCheckpointError(f"{path}: not a regular file")
-        with np.load(path, allow_pickle=False) as z:
-            if not isinstance(z, np.lib.npyio.NpzFile):
-                raise CorruptCheckpointError(f"{path}: a single .npy array, not a checkpoint")
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise CorruptCheckpointError(f"{path}: a single .npy array, not a checkpoint")
+        with z:
             missing = [n for n in names or () if n not in z.files]
             if missing:
                 raise CorruptCheckpointError(f"{path}: not an sgim checkpoint (no {missing[0]})")
             return {k: z[k] for k in (names or z.files)}
-    except AttributeError:                  # np.load gave a plain array (a .npy file): no context manager
-        raise CorruptCheckpointError(f"{path}: a single .npy array, not a checkpoint") from None
+    except CorruptCheckpointError:
+        raise
     except _READ_ERRORS as e:
         raise CorruptCheckpointError(f"{path}: unreadable ({type(e).__name__}: {str(e)[:80]})") from None
 
