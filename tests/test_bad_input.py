@@ -159,6 +159,8 @@ CASES = [
     ("unknown-key", None, [*RUN, "--set", "bogus.key=1", "--out", "{tmp}/o"], 2, "unknown parameter 'bogus.key'"),
     ("not-a-float", None, [*RUN, "--set", "explore.noise=loud", "--out", "{tmp}/o"], 2, "explore.noise: expected a float"),
     ("out-of-range", None, [*RUN, "--set", "explore.noise=-1", "--out", "{tmp}/o"], 2, "explore.noise must be >= 0"),
+    ("env-out-of-range", None, ["run", "--env", "arm-pen-joysticks", "--algo", "sagg-riac", "--set", "env.grab_radius=0",
+                                "--out", "{tmp}/o"], 2, "env.grab_radius must be in"),
     ("set-no-equals", None, [*RUN, "--set", "explore.noise", "--out", "{tmp}/o"], 2, "--set expects key=value"),
     # (20) non-finite refused on input, multi-line values, duplicate names
     ("nan", None, [*RUN, "--set", "explore.noise=nan", "--out", "{tmp}/o"], 2, "explore.noise: expected a finite number"),
@@ -541,3 +543,180 @@ def test_damaged_files_name_the_file(tmp_path):
     with pytest.raises(DamagedFileError, match="b.toml is not UTF-8 text"):
         read_toml(tmp_path / "b.toml")
 
+
+
+# ------------------------------------------------------------------ processes: concurrency, kills, hangs, limits
+def sgim_process(*args, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sgim", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def finish(proc: subprocess.Popen, timeout: float = 60) -> tuple[int, str, str]:
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err
+
+
+def test_runs_started_together_on_one_folder(tmp_path):
+    """(1) Three runs (seeds 0, 1, 2) started together on one --out: one runs, the others refuse in one line,
+    and the folder holds one run's files only."""
+    out = tmp_path / "o"
+    procs = {seed: sgim_process(*[a if a != "0" or RUN[i - 1] != "--seed" else str(seed) for i, a in enumerate(RUN)],
+                                "--out", out) for seed in (0, 1, 2)}
+    done = {seed: finish(p) for seed, p in procs.items()}
+    winners = [seed for seed, (rc, _, _) in done.items() if rc == 0]
+    assert len(winners) == 1, done
+    for seed, (rc, _, err) in done.items():
+        if seed not in winners:
+            assert rc == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+            assert "is in use by another sgim process" in err or "exists and is not empty" in err, err
+    seed = winners[0]
+    reference = tmp_path / "reference"
+    run_experiment(ENV, "sagg-riac", out=reference, seed=seed, **TINY)
+    assert_same_run(reference, out)
+    assert f"seed = {seed}" in (out / "config.toml").read_text()
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_an_interrupted_run_ends_with_130_and_resumes_identically(tmp_path, sig):
+    """(17) SIGINT (Ctrl-C) or SIGTERM at a random moment of a run: exit 130, one line, no traceback; the last
+    checkpoint is intact and resuming gives the files of the run left alone."""
+    import signal
+
+    args = ["run", "--env", ENV, "--algo", "sagg-riac", "--quiet", "--episodes", 600, "--eval-every", 200,
+            "--checkpoint-every", 50, "--out", tmp_path / "killed"]
+    proc = sgim_process(*args)
+    deadline = time.monotonic() + 60
+    while not list((tmp_path / "killed" / "checkpoints").glob("ckpt-*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(float(np.random.default_rng().uniform(0, 0.3)))
+    proc.send_signal(getattr(signal, sig))
+    rc, _, err = finish(proc)
+    assert rc == 130, (rc, err)
+    assert "Traceback" not in err and "Exception ignored" not in err and err.strip().splitlines() == [
+        "interrupted: run the same command with --resume to continue from the last checkpoint"], err
+    assert cli(*args, "--resume").exit_code == 0
+    reference = tmp_path / "reference"
+    run_experiment(ENV, "sagg-riac", 600, reference, seed=0, eval_every=200, checkpoint_every=50)
+    assert_same_run(reference, tmp_path / "killed")
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (its children, theirs, ...), from /proc."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    alive = set()
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            alive.add(pid)
+    return alive
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the sweep's processes")
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_a_killed_sweep_leaves_no_process_behind(tmp_path, sig):
+    """(6) SIGTERM or SIGKILL to `sgim sweep`: its forkserver and workers end too (SIGTERM: exit 130, one line)."""
+    import signal
+
+    file = tmp_path / "s.toml"
+    file.write_text(f'[sweep]\nenvs = ["{ENV}"]\nalgorithms = ["sagg-riac"]\nseeds = [0, 1]\nepisodes = 100000\n'
+                    'eval_every = 100000\ncheckpoint_every = 100000\nout = "runs"\n')
+    proc = sgim_process("sweep", file, "--jobs", 2)
+    configs = [tmp_path / "runs" / ENV / "sagg-riac" / f"seed-{s}" / "config.toml" for s in (0, 1)]
+    deadline = time.monotonic() + 60
+    while not all(c.exists() for c in configs) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    below = _descendants(proc.pid)
+    assert len(below) >= 3, below                      # the forkserver and two workers (and a resource tracker)
+    proc.send_signal(getattr(signal, sig))
+    rc = proc.wait(timeout=30)
+    deadline = time.monotonic() + 15
+    while _alive(below) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = _alive(below)
+    for pid in left:                                   # (only when the test fails)
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"left behind: {left}"
+    _, err = proc.communicate(timeout=10)
+    if sig == "SIGTERM":
+        assert rc == 130 and err.strip().splitlines()[-1] == ("interrupted: run the same command again to resume "
+                                                             "the unfinished runs") and "Traceback" not in err, err
+    r = cli("sweep", file, "--list")
+    assert r.exit_code == 0 and r.stdout.count("resume ") == 2, r.output
+
+
+def test_a_cluster_that_accepts_and_never_answers(tmp_path):
+    """(7) A loopback port that accepts TCP and never answers: --cluster-timeout bounds the whole connection."""
+    pytest.importorskip("distributed")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    port = server.getsockname()[1]
+    held = []
+    threading.Thread(target=lambda: held.extend(server.accept() for _ in range(8)), daemon=True).start()
+    file = tmp_path / "s.toml"
+    file.write_text(f'[sweep]\nenvs = ["{ENV}"]\nalgorithms = ["random"]\nseeds = [0]\nepisodes = 10\nout = "runs"\n')
+    t0 = time.monotonic()
+    r = cli("sweep", file, "--cluster", f"tcp://127.0.0.1:{port}", "--cluster-timeout", 1)
+    assert time.monotonic() - t0 < 10
+    one_line(r, 2, f"no Dask scheduler answered at tcp://127.0.0.1:{port} within 1 s")
+    assert not (tmp_path / "runs").exists()
+    server.close()
+
+
+def test_a_full_disk_stops_the_run_in_one_line_and_keeps_the_last_checkpoint(tmp_path):
+    """(13) Files may not grow past 400 kB (``ulimit -f``, EFBIG): the checkpoint of episode 1100 cannot be
+    written; one line, exit 2, the checkpoint of episode 1000 intact, and resuming later is identical."""
+    import resource
+
+    limit = 400_000
+    args = ["run", "--env", ENV, "--algo", "random", "--quiet", "--episodes", 1100, "--eval-every", 1100,
+            "--checkpoint-every", 500, "--out", tmp_path / "full"]
+    rc, _, err = finish(sgim_process(*args, preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE,
+                                                                                    (limit, limit))))
+    assert rc == 2 and err.strip().splitlines() == [f"error: cannot write {tmp_path}/full/checkpoints/"
+                                                    "ckpt-000001100.npz: File too large"], err
+    assert sorted(p.name for p in (tmp_path / "full" / "checkpoints").iterdir()) == ["ckpt-000000500.npz",
+                                                                                    "ckpt-000001000.npz"]
+    assert cli(*args, "--resume").exit_code == 0
+    run_experiment(ENV, "random", 1100, tmp_path / "reference", eval_every=1100, checkpoint_every=500)
+    assert_same_run(tmp_path / "reference", tmp_path / "full")
+
+
+def test_a_read_only_folder_is_refused_before_any_work(tmp_path):
+    """(10) A read-only folder, the suite perhaps running as root: CAP_DAC_OVERRIDE dropped with setpriv."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    prefix = []
+    if os.geteuid() == 0:
+        if shutil.which("setpriv") is None:
+            pytest.skip("running as root without setpriv: cannot drop CAP_DAC_OVERRIDE to make a folder read-only")
+        prefix = ["setpriv", "--bounding-set=-dac_override"]
+    script = ("import sys\nfrom typer.testing import CliRunner\nfrom sgim.cli import app\n"
+              "for out in sys.argv[1:]:\n"
+              f"    r = CliRunner().invoke(app, {RUN!r} + ['--out', out])\n"
+              "    print(r.exit_code, r.stderr.strip())\n")
+    r = subprocess.run([*prefix, sys.executable, "-c", script, str(ro / "run"), str(ro)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == [f"2 error: output folder {ro / 'run'}: {ro} is not writable",
+                                     f"2 error: output folder {ro}: {ro} is not writable"], r.stdout
+    assert list(ro.iterdir()) == []

@@ -1,4 +1,4 @@
-"""The command line end to end: a small run, its folder, determinism, and every bad input."""
+"""The command line end to end: a small run, its folder, determinism (bad input: tests/test_bad_input.py)."""
 
 import json
 import subprocess
@@ -11,7 +11,22 @@ ENV = "arm-pen-joysticks"
 
 
 def sgim(*args, cwd=None):
+    """``python -m sgim`` in a fresh process (the entry point end to end)."""
     return subprocess.run([sys.executable, "-m", "sgim", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+class _Done:
+    def __init__(self, r):
+        self.returncode, self.stdout, self.stderr = r.exit_code, r.stdout, r.stderr
+
+
+def here(*args):
+    """The CLI in this process (no interpreter start-up), with ``sgim``'s result attributes."""
+    from typer.testing import CliRunner
+
+    from sgim.cli import app
+
+    return _Done(CliRunner().invoke(app, [str(a) for a in args]))
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +63,7 @@ def test_run_writes_the_folder(small_run):
 def test_same_command_twice_gives_identical_metrics(small_run, tmp_path):
     out, _ = small_run
     again = tmp_path / "b"
-    r = sgim("run", "--env", ENV, "--algo", "sagg-riac", "--episodes", 120, "--eval-every", 50, "--seed", 3,
+    r = here("run", "--env", ENV, "--algo", "sagg-riac", "--episodes", 120, "--eval-every", 50, "--seed", 3,
              "--out", again)
     assert r.returncode == 0, r.stderr
     assert pq.read_table(out / "metrics.parquet").equals(pq.read_table(again / "metrics.parquet"))
@@ -57,7 +72,7 @@ def test_same_command_twice_gives_identical_metrics(small_run, tmp_path):
 
 def test_im_pb_run_logs_procedures_and_hierarchy(tmp_path):
     out = tmp_path / "i"
-    r = sgim("run", "--env", ENV, "--algo", "im-pb", "--episodes", 150, "--eval-every", 150, "--out", out)
+    r = here("run", "--env", ENV, "--algo", "im-pb", "--episodes", 150, "--eval-every", 150, "--out", out)
     assert r.returncode == 0, r.stderr
     ep = pq.read_table(out / "episodes.parquet").to_pylist()
     with_proc = [e for e in ep if e["procedure"] is not None]
@@ -75,7 +90,7 @@ def test_im_pb_run_logs_procedures_and_hierarchy(tmp_path):
 def test_sgim_pb_run_logs_teachers(tmp_path):
     out = tmp_path / "s"
     few = [a for n in ("hand", "pen", "joystick", "drawing", "character") for a in ("--set", f"teacher.{n}_teacher.demos=20")]
-    r = sgim("run", "--env", ENV, "--algo", "sgim-pb", "--episodes", 150, "--eval-every", 150, "--out", out, *few)
+    r = here("run", "--env", ENV, "--algo", "sgim-pb", "--episodes", 150, "--eval-every", 150, "--out", out, *few)
     assert r.returncode == 0, r.stderr
     ep = pq.read_table(out / "episodes.parquet")
     teachers = set(ep.column("teacher").drop_null().to_pylist())
@@ -88,34 +103,16 @@ def test_sgim_pb_run_logs_teachers(tmp_path):
 
 
 def test_random_run(tmp_path):
-    r = sgim("run", "--env", ENV, "--algo", "random", "--episodes", 40, "--eval-every", 40, "--out", tmp_path / "r")
+    r = here("run", "--env", ENV, "--algo", "random", "--episodes", 40, "--eval-every", 40, "--out", tmp_path / "r")
     assert r.returncode == 0, r.stderr
     ep = pq.read_table(tmp_path / "r" / "episodes.parquet")
     assert ep.column("task").null_count == 40 and ep.column("goal").null_count == 40
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--env", "nope", "--algo", "sagg-riac"], "unknown environment 'nope'; choose one of: arm-pen-joysticks"),
-    (["--env", ENV, "--algo", "nope"], "unknown algorithm 'nope'; choose one of: random, sagg-riac, sgim-acts, im-pb, sgim-pb"),
-    (["--env", ENV, "--algo", "sagg-riac", "--set", "bogus.key=1"], "unknown parameter 'bogus.key'"),
-    (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=loud"], "explore.noise: expected a float"),
-    (["--env", ENV, "--algo", "sagg-riac", "--set", "explore.noise=-1"], "explore.noise must be >= 0"),
-    (["--env", ENV, "--algo", "sagg-riac", "--set", "env.grab_radius=0"], "env.grab_radius must be in"),
-    (["--env", ENV, "--algo", "sagg-riac", "--episodes", "0"], "episodes must be in [1, 100000000]"),
-])
-def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
-    r = sgim("run", *args, "--out", tmp_path / "x", "--quiet")
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], r.stderr
-    assert "Traceback" not in r.stderr
-    assert not (tmp_path / "x").exists()
-
-
 def test_existing_results_are_never_overwritten(small_run):
     out, _ = small_run
     before = (out / "summary.json").read_bytes()
-    r = sgim("run", "--env", ENV, "--algo", "random", "--episodes", 10, "--out", out)
+    r = here("run", "--env", ENV, "--algo", "random", "--episodes", 10, "--out", out)
     assert r.returncode == 2 and "exists and is not empty" in r.stderr
     assert (out / "summary.json").read_bytes() == before
 
@@ -123,28 +120,28 @@ def test_existing_results_are_never_overwritten(small_run):
 def test_listings():
     r = sgim("envs")
     assert r.returncode == 0 and r.stdout.startswith("arm-pen-joysticks")
-    r = sgim("algos")
+    r = here("algos")
     assert r.returncode == 0 and "sagg-riac" in r.stdout and "random" in r.stdout
-    r = sgim("params")
+    r = here("params")
     assert r.returncode == 0 and "interest.split_threshold" in r.stdout and "env.grab_radius" in r.stdout
 
 
 def test_render_a_trained_learners_means(small_run, tmp_path):
     out, _ = small_run
-    r = sgim("render", "--run", out, "--goal-space", "hand", "--goal", "0.2,0.5", "--out", tmp_path / "h.png")
+    r = here("render", "--run", out, "--goal-space", "hand", "--goal", "0.2,0.5", "--out", tmp_path / "h.png")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "h.png").read_bytes()[:4] == b"\x89PNG"
     for args, message in ((["--goal-space", "ink", "--goal", "1,2"], "unknown outcome space 'ink'"),
                           (["--goal-space", "hand", "--goal", "1"], "'hand' has 2 coordinates, got 1"),
                           (["--goal-space", "hand", "--goal", "a,b"], "--goal: expected 2 numbers")):
-        r = sgim("render", "--run", out, *args, "--out", tmp_path / "x.png")
+        r = here("render", "--run", out, *args, "--out", tmp_path / "x.png")
         assert r.returncode == 2 and message in r.stderr, r.stderr
-    r = sgim("render", "--run", tmp_path, "--goal-space", "hand", "--goal", "0,0", "--out", tmp_path / "x.png")
+    r = here("render", "--run", tmp_path, "--goal-space", "hand", "--goal", "0,0", "--out", tmp_path / "x.png")
     assert r.returncode == 2 and "no checkpoint" in r.stderr
 
 
 def test_render_demo(tmp_path):
-    r = sgim("render", "--env", ENV, "--demo", "drawing", "--out", tmp_path / "d.png")
+    r = here("render", "--env", ENV, "--demo", "drawing", "--out", tmp_path / "d.png")
     assert r.returncode == 0 and (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
-    r = sgim("render", "--env", ENV, "--actions", "0,0,0", "--out", tmp_path / "e.png")
+    r = here("render", "--env", ENV, "--actions", "0,0,0", "--out", tmp_path / "e.png")
     assert r.returncode == 2 and "shape" in r.stderr

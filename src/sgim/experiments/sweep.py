@@ -376,8 +376,8 @@ def run_local(specs: list[RunSpec], jobs: int, display, outcome: SweepOutcome) -
         try:
             _drive(specs, lambda s: pool.submit(run_one, s, "local"), _local_events(events), display, outcome)
         except BaseException:
+            _end_workers(pool)             # before shutdown, which forgets the processes
             pool.shutdown(wait=False, cancel_futures=True)
-            _end_workers(pool)
             raise
 
 
