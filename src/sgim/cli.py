@@ -421,14 +421,12 @@ def _learner_means(run: Path, space: str, goal: str):
     checkpoint, exploiting its best means for ``goal`` in ``space``."""
     import numpy as np
 
-    from .store.checkpoint import Checkpoints
+    from .store.checkpoint import Checkpoints, holds_a_run
 
-    found = Checkpoints(run / "checkpoints").latest(lambda m: typer.echo(m, err=True))
+    found = Checkpoints(run / "checkpoints").latest(_warn, holds_a_run)
     if found is None:
         die(f"{run}: no checkpoint to restore a learner from (is it a run folder?)")
-    learner = found[0].get("learner") if isinstance(found[0], dict) else None
-    if learner is None:
-        die(f"{found[2]} holds no learner")
+    learner = found[0]["learner"]
     spaces = learner.env.outcome_spaces
     if space not in spaces:
         die(f"--goal-space: unknown outcome space {space!r}; spaces: {', '.join(spaces)}")

@@ -41,11 +41,6 @@ def occupied_error(out: Path) -> RunFolderError:
                           "(nothing was overwritten)")
 
 
-def check_out(out: Path) -> None:
-    if occupied(out):
-        raise occupied_error(out)
-
-
 @contextmanager
 def folder_lock(out: Path):
     """Hold the run folder's lock file (:data:`LOCK`, ``fcntl.flock``) for the body; RunFolderError when

@@ -41,11 +41,11 @@ import pyarrow.parquet as pq
 
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config, unused_keys
 from ..config import integer, to_toml
-from ..envs import Environment, env_class
+from ..envs import env_class
 from ..evaluation import evaluate, load
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
-from ..store.checkpoint import Checkpoints, CorruptCheckpointError
+from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
 from ..store.results import is_finished, read_parquet
 from ..files import DamagedFileError, atomic_path, check_folder, make_folder, read_json_object, write_json, write_text
 from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
@@ -125,10 +125,8 @@ def _checkpoint_check(run_table: dict, digest: str, episodes: int):
         if "config" in meta and meta["config"] != digest:
             raise RunFolderError(f"checkpoint {path} belongs to another run (its configuration is not the one in "
                                  f"{path.parent.parent / 'config.toml'}); move it away (nothing was changed)")
-        learner = root.get("learner") if isinstance(root, dict) else None
-        if not (isinstance(learner, Learner) and isinstance(root.get("eval_env"), Environment)
-                and isinstance(root.get("run"), (RunState, dict)) and type(getattr(learner, "episode", None)) is int
-                and 0 < learner.episode <= episodes):
+        holds_a_run(root, meta, path)
+        if not isinstance(root["run"], (RunState, dict)) or root["learner"].episode > episodes:
             raise CorruptCheckpointError(f"{path}: does not hold a learner of this run")
     return check
 

@@ -140,7 +140,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
     """(label, seed, space, png path, caption) for each rendered test solution."""
     from ..competence import normalised_distance
     from ..evaluation import load
-    from ..store.checkpoint import CheckpointError, Checkpoints
+    from ..store.checkpoint import CheckpointError, Checkpoints, holds_a_run
 
     shots = []
     first: dict[str, RunInfo] = {}
@@ -149,7 +149,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
     for label in sorted(first):
         run = first[label]
         try:
-            found = Checkpoints(run.path / "checkpoints").latest(notify)
+            found = Checkpoints(run.path / "checkpoints").latest(notify, holds_a_run)
         except CheckpointError as e:
             notify(f"{run.rel}: {e}")
             continue

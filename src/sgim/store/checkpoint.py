@@ -786,6 +786,18 @@ def load(path: str | Path) -> tuple[Any, dict]:
 
 
 # ------------------------------------------------------------ a run's folder
+def holds_a_run(root, meta: dict, path: Path) -> None:
+    """A ``check`` for :meth:`Checkpoints.latest`: CorruptCheckpointError unless ``root`` is what a run saves,
+    ``{"learner": Learner, "eval_env": Environment, "run": ...}`` with the learner at an episode >= 1."""
+    from ..envs.base import Environment
+    from ..learner import Learner
+
+    learner = root.get("learner") if isinstance(root, dict) else None
+    if not (isinstance(learner, Learner) and isinstance(root.get("eval_env"), Environment) and "run" in root
+            and type(vars(learner).get("episode")) is int and learner.episode >= 1):
+        raise CorruptCheckpointError(f"{path}: does not hold a learner of a run")
+
+
 class Checkpoints:
     """The checkpoints of one run folder, ``ckpt-<episode>.npz``; the newest ``keep`` are kept."""
 
