@@ -720,3 +720,19 @@ def test_a_read_only_folder_is_refused_before_any_work(tmp_path):
     assert r.stdout.splitlines() == [f"2 error: output folder {ro / 'run'}: {ro} is not writable",
                                      f"2 error: output folder {ro}: {ro} is not writable"], r.stdout
     assert list(ro.iterdir()) == []
+
+
+def test_checkpoint_trees_have_a_bounded_depth():
+    """(12) The object graph is at most MAX_DEPTH levels deep, when saving and when loading."""
+    deep: list = []
+    node = deep
+    for _ in range(ck.MAX_DEPTH + 5):
+        node.append([])
+        node = node[0]
+    with pytest.raises(ck.CheckpointError, match=f"nested deeper than {ck.MAX_DEPTH} levels"):
+        ck.encode(deep)
+    tree = json.loads("[" * (ck.MAX_DEPTH + 5) + "]" * (ck.MAX_DEPTH + 5))
+    with pytest.raises(ck.CorruptCheckpointError, match=f"nested deeper than {ck.MAX_DEPTH} levels"):
+        ck.decode(tree, {})
+    shallow = json.loads("[" * (ck.MAX_DEPTH - 5) + "]" * (ck.MAX_DEPTH - 5))
+    assert ck.encode(ck.decode(shallow, {}))[0] == shallow

@@ -81,8 +81,9 @@ from ..files import atomic_path
 FORMAT = "sgim-checkpoint"
 VERSION = 1
 POOL_MAX = 256
-MAX_DEPTH = 250
-"""Deepest object graph a checkpoint holds (a learner's is about 30 levels deep at 20,000 episodes)."""
+MAX_DEPTH = 200
+"""Deepest object graph a checkpoint holds: SAGG-RIAC's learner on Setup1 is 34 levels deep at 20,000 episodes,
+42 at 100,000 (its region trees grow like a log); 200 keeps the recursive encoder within Python's limit."""
 _BITGENS = {c.__name__: c for c in (np.random.PCG64, np.random.PCG64DXSM, np.random.MT19937,
                                     np.random.Philox, np.random.SFC64)}
 _RESERVED = object()
