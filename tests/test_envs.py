@@ -3,13 +3,14 @@ validated, named in errors, settable from the command line) and its drawing; the
 environments."""
 
 import json
+import typing
 
 import numpy as np
 import pytest
 from matplotlib.image import imread
 
 from sgim.algorithms import make_env_from, resolve_config
-from sgim.config import ConfigError
+from sgim.config import ConfigError, toml_literal
 from sgim.envs import ENVIRONMENTS, make_env
 from sgim.envs.base import Environment, Observation
 from sgim.envs.checker import CHECKS, EnvCheckError, check_env
@@ -36,17 +37,17 @@ def test_every_parameter_is_declared_with_a_meaning(name):
     params = cls().parameters()
     assert list(params) == list(table) and params == cls.default_parameters()
     assert json.loads(json.dumps(params)) == params                       # plain values: config.toml, checkpoints
-    assert all(type(v) in (int, float, str, bool, list) for v in params.values())
+    assert all(type(v) in (int, float, str, bool, list, dict, type(None)) for v in params.values())
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_a_value_of_the_wrong_type_names_the_key(name):
-    for key, value in ENVIRONMENTS[name].default_parameters().items():
+    for key, p in ENVIRONMENTS[name].parameter_table().items():
         with pytest.raises(ConfigError, match=f"env.{key}"):
-            make_env(name, **{key: "not a number"})
-        if isinstance(value, list):
-            with pytest.raises(ConfigError, match=f"env.{key}: expected a list of {len(value)}"):
-                make_env(name, **{key: value + value[:1]})
+            make_env(name, **{key: "not a number" if p.hint is not str else 5})
+        if typing.get_origin(p.hint) is tuple and ... not in typing.get_args(p.hint):
+            with pytest.raises(ConfigError, match=f"env.{key}: expected a list of {len(p.default)}"):
+                make_env(name, **{key: p.default + p.default[:1]})
 
 
 BAD = [
@@ -90,7 +91,7 @@ def test_a_crowded_world_is_a_configuration_error():
 def test_parameters_set_from_the_command_line_reach_the_env(name):
     defaults = ENVIRONMENTS[name].default_parameters()
     key, value = next((k, v) for k, v in defaults.items() if isinstance(v, float))
-    text = {k: str(v) for k, v in defaults.items()}         # every value as --set would give it
+    text = {k: "none" if v is None else toml_literal(v) for k, v in defaults.items()}   # as --set would give them
     text[key] = repr(value * 1.01)
     config = resolve_config(name, "random", {f"env.{k}": v for k, v in text.items()})
     env = make_env_from(name, config)
@@ -108,7 +109,10 @@ def test_an_episode_is_drawn(name, tmp_path):
     env = make_env(name)
     rng = np.random.default_rng(0)
     space = list(env.outcome_spaces)[-1]
-    actions = env.demonstrate(space, rng)
+    try:
+        actions = env.demonstrate(space, rng)
+    except NotImplementedError:             # no scripted solver (Gymnasium): random primitives
+        actions = env.action_space.sample(rng, 3)
     path = render(env, actions, tmp_path / "ep.png", goal=(space, env.outcome_spaces[space].sample(rng)))
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     image = imread(path)

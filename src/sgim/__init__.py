@@ -8,19 +8,38 @@ the algorithms (``sgim.algorithms``), on named environments (``sgim.envs``).
     >>> learner = sgim.make_learner("sagg-riac", "arm-pen-joysticks", seed=0)
     >>> learner.run(500)                                    # doctest: +SKIP
     >>> scores = sgim.evaluate(learner, sgim.load_test_goals("arm-pen-joysticks"))
+
+The public names are imported on first use (``import sgim`` itself loads
+nothing heavy: the command line starts fast).
 """
 
-from .algorithms import ALGORITHMS, make_learner, resolve_config
-from .config import ConfigError
-from .envs import ENVIRONMENTS, Environment, UnknownNameError, make_env
-from .evaluation import evaluate
-from .evaluation import load as load_test_goals
-from .experiments.run import RunFolderError, run_experiment
-from .learner import Learner
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "ALGORITHMS", "ENVIRONMENTS", "ConfigError", "Environment", "Learner", "RunFolderError", "UnknownNameError",
-    "evaluate", "load_test_goals", "make_env", "make_learner", "resolve_config", "run_experiment",
-]
+_PUBLIC = {
+    "ALGORITHMS": "algorithms", "make_learner": "algorithms", "resolve_config": "algorithms",
+    "ConfigError": "config",
+    "ENVIRONMENTS": "envs", "Environment": "envs", "UnknownNameError": "envs", "make_env": "envs",
+    "evaluate": "evaluation", "load_test_goals": ("evaluation", "load"),
+    "RunFolderError": "experiments.run", "run_experiment": "experiments.run",
+    "Learner": "learner",
+}
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str):
+    where = _PUBLIC.get(name)
+    if where is None:
+        raise AttributeError(f"module 'sgim' has no attribute {name!r}")
+    module, attr = (where, name) if isinstance(where, str) else where
+    value = getattr(importlib.import_module(f"sgim.{module}"), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + __all__)

@@ -57,7 +57,11 @@ def teacher_rng(seed: int) -> np.random.Generator:
 
 def _teachers(c: dict, env: Environment, seed: int, kinds: tuple[str, ...]):
     declared = check_teachers(c, env.outcome_spaces)
-    return build_teachers(env.clone(), declared, kinds, teacher_rng(seed))
+    teachers = build_teachers(env.clone(), declared, kinds, teacher_rng(seed))
+    if not teachers:
+        raise ConfigError(f"{env.name} has no {' or '.join(kinds)} teacher to imitate (env.default_teachers(), "
+                          "teacher.<name>.* keys): use an algorithm without teachers (sagg-riac, im-pb)")
+    return teachers
 
 
 def _random(c: dict, env: Environment, seed: int) -> list[Strategy]:
@@ -87,13 +91,14 @@ def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
 
 
 def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    autonomous = _im_pb(c, env, seed)
     social: list[Strategy] = []
     for t in _teachers(c, env, seed, ("action", "procedure")):
         if t.kind == "action":
             social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
         else:
             social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
-    return _im_pb(c, env, seed) + social
+    return autonomous + social
 
 
 def _chime_models(c: dict, env: Environment, seed: int):

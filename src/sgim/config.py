@@ -195,6 +195,8 @@ def convert(key: str, value: Any, hint: Any) -> Any:
         if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null")):
             if type(None) in args:
                 return None
+        if isinstance(value, str):
+            value = parse_value(value)      # a --set value: a table, a list, a number, or a (bare) string
         others = [a for a in args if a is not type(None)]
         if len(others) == 1:
             return convert(key, value, others[0])
@@ -204,8 +206,8 @@ def convert(key: str, value: Any, hint: Any) -> Any:
             except ConfigError:
                 continue
         raise ConfigError(f"{key}: expected one of {', '.join(_type_name(a) for a in others)}, got {value!r}")
-    if isinstance(value, str) and hint is not str:
-        value = parse_value(value)
+    if isinstance(value, str) and (hint is not str or value.strip()[:1] in ("'", '"')):
+        value = parse_value(value)     # a --set value; a string may be bare or a quoted TOML string
     if hint is float:
         if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
             if math.isfinite(value):
@@ -289,8 +291,13 @@ def parse_overrides(items: list[str]) -> dict[str, str]:
     return out
 
 
+def toml_literal(value: Any) -> str:
+    """``value`` as a TOML literal (what ``--set key=...`` reads back to the same value)."""
+    return to_toml({"v": {"v": value}}).splitlines()[1][len("v = "):]
+
+
 def to_toml(sections: dict[str, dict[str, Any]]) -> str:
-    """Write a two-level mapping of scalars and lists as TOML (read back by ``tomllib``)."""
+    """Write a two-level mapping of scalars, lists and tables (inline) as TOML (read back by ``tomllib``); None values are left out."""
 
     def literal(v):
         if isinstance(v, bool):
@@ -301,16 +308,20 @@ def to_toml(sections: dict[str, dict[str, Any]]) -> str:
             return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(literal(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{key_of(k)} = {literal(x)}" for k, x in v.items() if x is not None) + "}"
         if v is None:
             raise ValueError("TOML has no null")
         raise TypeError(f"cannot write {v!r} to TOML")
+
+    def key_of(k: str) -> str:
+        return k if k and k.replace("_", "").replace("-", "").isalnum() and k.isascii() else literal(k)
 
     lines: list[str] = []
     for name, table in sections.items():
         lines.append(f"[{name}]")
         for k, v in table.items():
             if v is not None:
-                key = k if k.replace("_", "").replace("-", "").isalnum() else literal(k)
-                lines.append(f"{key} = {literal(v)}")
+                lines.append(f"{key_of(k)} = {literal(v)}")
         lines.append("")
     return "\n".join(lines)

@@ -1,30 +1,57 @@
-"""Test goals: a fixed set per outcome space, spread over what is reachable, shipped as data.
+"""Test goals: a fixed set per outcome space, spread over what is reachable (DESIGN.md section 5).
 
-``generate(env, n, seed)`` makes them reproducibly: for each space, from a
-freshly seeded ``env.reset(seed=s)`` (s from ``default_rng([seed, 1])``: the
-same starting distribution as evaluation, see :mod:`sgim.evaluation.evaluate`,
-also for environments whose world persists across resets), it runs the
-environment's scripted solver (``env.demonstrate``, which plans from the
-current state without changing it) on random targets drawn from
-``numpy.random.default_rng(seed)``, executes it and keeps the outcomes that
-really changed the space, until it has ``n``.  The files under
-``sgim/data/test_goals/<env>.npz`` are made by ``scripts/make_test_goals.py``
-(default n = 100, seed = 2024) and loaded by :func:`load`.
+:func:`goals_for` gives the test goals of an environment as it is configured:
+
+* the shipped set ``sgim/data/test_goals/<name>.npz`` of a built-in environment at its default
+  parameters (made by ``scripts/make_test_goals.py``, n = 100, seed 2024, with :func:`generate`);
+* otherwise goals generated for these parameters, reproducibly, and cached for the process:
+  with the environment's scripted solver where it has one (:func:`generate`), else by random
+  exploration (:func:`explore`).
+
+A run writes the goals it is scored on into its folder (``test_goals.npz``), so ``sgim report``
+and a resumed run use the same ones; ``sgim run --goals FILE.npz`` and ``test_goals=`` give
+one's own (:func:`read`).
+
+``generate(env, n, seed)``: for each space, from a freshly seeded ``env.reset(seed=s)`` (s from
+``default_rng([seed, 1])``: the same starting distribution as evaluation, see
+:mod:`sgim.evaluation.evaluate`, also for environments whose world persists across resets), it
+runs the scripted solver (``env.demonstrate``, which plans from the current state without
+changing it) on random targets drawn from ``numpy.random.default_rng(seed)``, executes it and
+keeps the outcomes that really changed the space, until it has ``n``.
+
+``explore(env, n, seed)``: random compound actions of 1 to ``longest`` (4) primitives, uniform
+in the action box, from ``default_rng([seed, 3])``, each from ``env.reset(seed=s)`` as above;
+an outcome is a candidate when its space changed and it lies at least ``min_change`` (0.01,
+normalised) from the space's value at reset.  Exploration stops when every space holds ``10 n``
+candidates (or after ``episodes``, default 200 n); the ``n`` goals are then spread over the
+candidates by farthest-point sampling in the normalised space (from the candidate nearest their
+mean), so they cover what random exploration reaches, its rare far outcomes included.  The
+seeds are held out from the runs' (a run's environment draws from ``SeedSequence(run seed)``).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import zipfile
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
-from ..envs import Environment
+from ..config import ConfigError
+from ..envs import Environment, env_reference
+from ..files import atomic_path
 
 DEFAULT_N = 100
 DEFAULT_SEED = 2024
+FILE = "test_goals.npz"
+"""The name of the test goals in a run folder."""
+_CACHE: dict[tuple, dict[str, np.ndarray]] = {}
 
 
 def generate(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, max_tries: int = 50) -> dict[str, np.ndarray]:
+    """Test goals from the environment's scripted solver (see the module docstring)."""
     rng = np.random.default_rng(seed)
     worlds = np.random.default_rng([seed, 1])
     goals: dict[str, np.ndarray] = {}
@@ -44,10 +71,124 @@ def generate(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, max
     return goals
 
 
-def load(env_name: str) -> dict[str, np.ndarray]:
-    """The shipped test goals of ``env_name``: {space: (n, dim) array}."""
+def explore(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, episodes: int | None = None,
+            longest: int = 4, min_change: float = 0.01) -> dict[str, np.ndarray]:
+    """Test goals from random exploration (see the module docstring); ConfigError naming a space that random
+    exploration does not reach ``n`` times."""
+    rng = np.random.default_rng([seed, 3])
+    worlds = np.random.default_rng([seed, 1])
+    episodes = 200 * n if episodes is None else int(episodes)
+    pool: dict[str, list[np.ndarray]] = {k: [] for k in env.outcome_spaces}
+    for _ in range(episodes):
+        env.reset(seed=int(worlds.integers(2**31)))
+        rest = env.observe().outcomes
+        obs = env.execute(env.action_space.sample(rng, int(rng.integers(1, longest + 1))))
+        for k, space in env.outcome_spaces.items():
+            if obs.changed[k]:
+                moved = np.linalg.norm(space.normalise(obs.outcomes[k]) - space.normalise(rest[k]))
+                if not moved < min_change:     # NaN at reset counts as a change
+                    pool[k].append(np.asarray(obs.outcomes[k], float))
+        if all(len(v) >= 10 * n for v in pool.values()):
+            break
+    goals = {}
+    for k, found in pool.items():
+        if len(found) < n:
+            raise ConfigError(f"{env.name}: random exploration reached {k!r} only {len(found)} times in {episodes} "
+                              f"episodes (n = {n} test goals needed); give test goals (sgim run --goals FILE.npz)")
+        goals[k] = spread(np.asarray(found), env.outcome_spaces[k], n)
+    return goals
+
+
+def spread(points: np.ndarray, space, n: int) -> np.ndarray:
+    """``n`` of ``points`` spread by farthest-point sampling in the normalised space, from the point nearest
+    their mean."""
+    u = space.normalise(points)
+    chosen = [int(np.argmin(np.linalg.norm(u - u.mean(axis=0), axis=1)))]
+    d = np.linalg.norm(u - u[chosen[0]], axis=1)
+    for _ in range(n - 1):
+        i = int(np.argmax(d))
+        chosen.append(i)
+        d = np.minimum(d, np.linalg.norm(u - u[i], axis=1))
+    return points[chosen].copy()
+
+
+def shipped(env_name: str) -> dict[str, np.ndarray] | None:
+    """The shipped test goals of ``env_name`` ({space: (n, dim)}), or None when none are shipped."""
     ref = resources.files("sgim").joinpath(f"data/test_goals/{env_name}.npz")
     if not ref.is_file():
-        raise FileNotFoundError(f"no test goals shipped for environment {env_name!r} (make them with scripts/make_test_goals.py)")
+        return None
     with ref.open("rb") as f, np.load(f) as data:
         return {k: data[k].copy() for k in data.files}
+
+
+def load(env_name: str) -> dict[str, np.ndarray]:
+    """The shipped test goals of the built-in environment ``env_name`` at its default parameters."""
+    goals = shipped(env_name)
+    if goals is None:
+        raise FileNotFoundError(f"no test goals shipped for environment {env_name!r}; sgim.evaluation.goals_for(env) "
+                                "generates them for any environment")
+    return goals
+
+
+def goals_for(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> dict[str, np.ndarray]:
+    """The test goals of ``env`` as configured (see the module docstring); generated ones are cached."""
+    cls = type(env)
+    if n == DEFAULT_N and seed == DEFAULT_SEED and env.parameters() == cls.default_parameters() \
+            and env_reference(cls) == env.name:
+        found = shipped(env.name)
+        if found is not None:
+            return found
+    key = (env_reference(cls), json.dumps(env.parameters(), sort_keys=True), n, seed)
+    if key not in _CACHE:
+        _CACHE[key] = make(env.clone(), n, seed)
+    return {k: v.copy() for k, v in _CACHE[key].items()}
+
+
+def make(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> dict[str, np.ndarray]:
+    """Generate test goals in ``env``: with its scripted solver where it has one, else by random exploration."""
+    scripted = type(env).demonstrate is not Environment.demonstrate
+    return generate(env, n, seed) if scripted else explore(env, n, seed)
+
+
+def digest(goals: dict[str, np.ndarray]) -> str:
+    """A short sha256 of a goal set (its spaces, shapes and values)."""
+    h = hashlib.sha256()
+    for k in sorted(goals):
+        a = np.ascontiguousarray(goals[k], dtype=float)
+        h.update(f"{k}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def save(path: str | Path, goals: dict[str, np.ndarray]) -> Path:
+    """Write a goal set as ``.npz`` (one (n, dim) array per space), atomically."""
+    path = Path(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, **{k: np.asarray(v, float) for k, v in goals.items()})
+    return path
+
+
+def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
+    """A goal set from ``path`` for ``env``: ConfigError naming the file and what is wrong (not an npz, a space
+    the environment does not have, a wrong shape, a non-finite goal, no goal)."""
+    path = Path(path)
+    where = f"test goals {path}"
+    if not path.is_file():
+        raise ConfigError(f"{where}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            goals = {k: np.asarray(data[k]) for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise ConfigError(f"{where}: not a .npz of goal arrays ({type(e).__name__})") from None
+    if not goals:
+        raise ConfigError(f"{where}: holds no goals")
+    for k, g in goals.items():
+        if k not in env.outcome_spaces:
+            raise ConfigError(f"{where}: {env.name} has no outcome space {k!r}; spaces: {', '.join(env.outcome_spaces)}")
+        dim = env.outcome_spaces[k].dim
+        if g.ndim != 2 or g.shape[1] != dim or len(g) == 0 or g.dtype.kind not in "iuf":
+            raise ConfigError(f"{where}: {k!r} must be an (n, {dim}) array of numbers with n >= 1, got {g.dtype} {g.shape}")
+        if not np.all(np.isfinite(g)):
+            raise ConfigError(f"{where}: {k!r} holds a non-finite goal")
+        goals[k] = g.astype(float)
+    return {k: goals[k] for k in env.outcome_spaces if k in goals}

@@ -3,9 +3,9 @@
 An environment draws nothing: ``env.record_episode(actions)`` resets it, runs the
 compound action and returns the :class:`~sgim.envs.Observation` whose ``trace``
 holds what happened (the arm's path, grabs, strokes, sounds, bodies).  The
-renderer registered for the environment's name in :data:`RENDERERS` draws it;
-an environment without one gets :func:`draw_outcomes` (every outcome space's
-reached point in its box).  :func:`write_sound` writes the sounds an episode
+renderer registered in :data:`RENDERERS` for the environment's class (or the
+nearest base class) draws it; an environment without one gets
+:func:`draw_outcomes` (every outcome space's reached point in its box).  :func:`write_sound` writes the sounds an episode
 made to a WAV file, for an environment with a ``waveform(observation,
 sample_rate)`` (Setup2).
 """
@@ -18,6 +18,11 @@ from typing import Callable
 
 import numpy as np
 
+from ..envs.arm_pen_joysticks import ArmPenJoysticks
+from ..envs.arm_sounds import ArmSounds
+from ..envs.gymnasium import GymnasiumEnv
+from ..envs.mobile_push import MobilePush
+from ..envs.simple_arm import SimpleArm
 from ..envs.sound import note_name
 from ..files import atomic_path
 from .draw import _pyplot, mark_goal, save_figure
@@ -27,7 +32,7 @@ def render(env, actions: np.ndarray, path: str | Path, title: str = "", goal=Non
     """Reset ``env``, execute ``actions`` and draw the episode to the PNG ``path``; ``goal`` = (space, raw goal),
     when given, is marked where the drawing can show it."""
     obs = env.record_episode(actions)
-    draw = RENDERERS.get(env.name, draw_outcomes)
+    draw = next((RENDERERS[c] for c in type(env).__mro__ if c in RENDERERS), draw_outcomes)
     return draw(env, obs, Path(path), title, goal)
 
 
@@ -332,10 +337,46 @@ def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
     return save_figure(fig, path)
 
 
-RENDERERS: dict[str, Callable] = {
-    "arm-pen-joysticks": draw_arm_pen_joysticks,
-    "arm-sounds": draw_arm_sounds,
-    "mobile-push": draw_mobile_push,
-    "simple-arm": draw_simple_arm,
+def draw_paths(env, obs, path: Path, title: str = "", goal=None) -> Path:
+    """An environment that records each outcome's path (``trace["outcomes"]``, e.g. Gymnasium's, per control
+    step): one panel per outcome space, the path of its first two coordinates from start (o) to end (*) in
+    the space's box, the goal marked in its space."""
+    plt = _pyplot()
+    paths = obs.trace["outcomes"]
+    spaces = [env.outcome_spaces[k] for k in paths]
+    fig, axes = plt.subplots(1, len(spaces), figsize=(4.4 * len(spaces), 4.6), squeeze=False)
+    for ax, space in zip(axes.flat, spaces):
+        p = np.asarray(paths[space.name], float)
+        x, y = p[:, 0], p[:, 1] if p.shape[1] > 1 else np.zeros(len(p))
+        ax.plot(x, y, "-", color="#1f78b4", lw=1.5, label="path")
+        ax.plot(x[0], y[0], "o", mfc="none", mec="#1f78b4", ms=8, label="start")
+        ax.plot(x[-1], y[-1], "*", color="#ff7f00", ms=13, label="end")
+        lo, hi = space.low[:2].copy(), space.high[:2].copy()
+        if goal is not None and goal[0] == space.name:
+            g = np.asarray(goal[1], float)[:2]
+            mark_goal(ax, [[g[0], g[1] if g.size > 1 else 0.0]])
+            pad = 0.05 * (hi - lo)
+            lo, hi = np.minimum(lo, g - pad), np.maximum(hi, g + pad)
+        ax.set_xlim(lo[0], hi[0])
+        if space.dim > 1:
+            ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal" if space.dim > 1 else "auto")
+        ax.set_title(f"{space.name} ({'changed' if obs.changed[space.name] else 'unchanged'})", fontsize=10)
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left", fontsize=7)
+    fig.suptitle(title or f"{env.name}: the path of each outcome over the episode (axes: the space's box)",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+RENDERERS: dict[type, Callable] = {
+    ArmPenJoysticks: draw_arm_pen_joysticks,
+    ArmSounds: draw_arm_sounds,
+    MobilePush: draw_mobile_push,
+    SimpleArm: draw_simple_arm,
+    GymnasiumEnv: draw_paths,
 }
-"""The renderer of each environment, by name; :func:`draw_outcomes` for any other."""
+"""The renderer of each environment class (a subclass takes its base's); :func:`draw_outcomes` for any other."""
