@@ -1,4 +1,4 @@
-"""sgim side by side with explauto 1.4.0 on explauto's simple arm (DESIGN.md section 7): one command.
+"""sgim side by side with explauto 1.4.0 on explauto's simple arm: one command.
 
     .venv/bin/python benchmarks/vs_explauto.py          (or: make bench-explauto)
 

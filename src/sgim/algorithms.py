@@ -1,4 +1,4 @@
-"""Algorithms as configurations of the one learner (DESIGN.md section 4).
+"""Algorithms as configurations of the one learner (docs/design.md, "The loop").
 
 An algorithm is a name, a preset of configuration keys, and the strategies
 it gives the learner.  ``make_learner(name, env, seed, overrides)`` resolves

@@ -2,7 +2,7 @@
 
 A :class:`Box` is an axis-aligned box ``[low, high]`` of R^dim.  Outcomes are
 compared after normalisation to the unit box, ``u = (x - low) / (high - low)``,
-so that spaces of different units and sizes weigh alike (DESIGN.md section 4).
+so that spaces of different units and sizes weigh alike.
 
 A :class:`Procedure` (w_1, ..., w_L) is a point of the procedural space
 Omega_i1 x ... x Omega_iL (paper section 3.1): subgoals in named outcome spaces.

@@ -1,4 +1,4 @@
-"""What the learner chose over a run: strategy and teacher shares per task (DESIGN.md section 5)."""
+"""What the learner chose over a run: strategy and teacher shares per task."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """``simple-arm``: the planar arm of explauto's ``simple_arm`` environment, 'low_dimensional' setup.
 
-The peer library's reference task, for side-by-side benchmarks (DESIGN.md section 7).
+The peer library's reference task, for side-by-side benchmarks (benchmarks/vs_explauto.py).
 
 Geometry
     3 revolute joints with relative angles ``q in [-max_angle, max_angle]^3``

@@ -1,4 +1,4 @@
-"""Evaluation: exploitation on fixed test goals (DESIGN.md section 5).
+"""Evaluation: exploitation on fixed test goals (paper section 2.2; docs/design.md).
 
 For every test goal w of every space the learner gives its best means, an
 action or a procedure (no noise, no learning, memory unchanged); the environment executes it from a

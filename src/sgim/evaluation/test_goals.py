@@ -1,4 +1,4 @@
-"""Test goals: a fixed set per outcome space, spread over what is reachable (DESIGN.md section 5).
+"""Test goals: a fixed set per outcome space, spread over what is reachable (paper section 2.2; docs/design.md).
 
 :func:`goals_for` gives the test goals of an environment as it is configured:
 

@@ -22,8 +22,9 @@ Hooks, for what is not structural:
   graph is restored (children before parents); e.g. ``NNIndex`` drops its
   ``cKDTree`` and rebuilds it over the same points;
 * :data:`HOOKS` replaces a whole object by a small state: an environment is
-  saved as its registry name, ``parameters()`` and ``get_state()``, and
-  rebuilt with ``env_class(name)(**parameters)`` then ``set_state``.
+  saved as its name, its class reference (``sgim.envs.env_reference``: the
+  registry name, or ``module:Class``), ``parameters()`` and ``get_state()``,
+  and rebuilt with ``env_class(reference)(**parameters)`` then ``set_state``.
 
 File format (:data:`VERSION` 1): an ordinary ``.npz`` (read with
 ``allow_pickle=False``) whose members are
@@ -104,14 +105,17 @@ class Hook:
 
 
 def _env_save(env) -> dict:
-    return {"name": env.name, "parameters": env.parameters(), "state": env.get_state()}
+    from ..envs import env_reference
+
+    return {"name": env.name, "class": env_reference(type(env)), "parameters": env.parameters(),
+            "state": env.get_state()}
 
 
 def _env_load(state: dict):
     from ..envs import env_class
 
     try:
-        env = env_class(state["name"])(**state["parameters"])
+        env = env_class(state.get("class", state["name"]))(**state["parameters"])
     except (ValueError, TypeError) as e:
         raise CheckpointError(f"cannot rebuild environment {state.get('name')!r}: {e}") from None
     env.set_state(state["state"])
