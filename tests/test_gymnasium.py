@@ -106,5 +106,7 @@ def test_im_pb_learns_on_the_pusher_and_a_checkpoint_resumes_identically(tmp_pat
 
 
 def test_imitation_needs_teachers():
-    with pytest.raises(ConfigError, match="gym-reacher has no action or procedure teacher"):
-        sgim.make_learner("sgim-pb", "gym-reacher")
+    with pytest.raises(ConfigError, match="gym-pusher has no action or procedure teacher"):
+        sgim.make_learner("sgim-pb", "gym-pusher")
+    with pytest.raises(ConfigError, match="gym-reacher has no action teacher"):
+        sgim.make_learner("sgim-acts", "gym-reacher")
