@@ -110,3 +110,21 @@ def test_imitation_needs_teachers():
         sgim.make_learner("sgim-pb", "gym-pusher")
     with pytest.raises(ConfigError, match="gym-reacher has no action teacher"):
         sgim.make_learner("sgim-acts", "gym-reacher")
+
+
+def test_an_episode_is_as_long_as_its_compound_action(reacher):
+    """No Gymnasium time limit cuts it (Reacher's is 50 steps): 10 primitives of 25 steps run whole."""
+    obs = reacher.record_episode(np.zeros((10, 2)))
+    assert len(obs.trace["outcomes"]["fingertip"]) == 10 * 25 + 1
+
+
+def test_sgim_render_draws_a_mujoco_episode_without_opengl(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from sgim.cli import app
+
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    r = CliRunner().invoke(app, ["render", "--env", "gym-pusher", "--actions", "0.5,0.2,-0.3;-0.5,0.8,0.1",
+                                 "--out", str(tmp_path / "p.png")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
