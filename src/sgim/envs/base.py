@@ -7,7 +7,8 @@ An environment is non-rewarding and episodic (paper section 2.1).  It declares
 * ``context_spaces``: named spaces of the context S observed at reset (e.g.
   object sizes), empty when the world always starts the same;
 * its parameters: the arguments of ``__init__``, each with a default and a type
-  annotation, and in ``PARAMETERS`` their meaning and rule (:class:`EnvParam`).
+  annotation, and in ``PARAMETERS`` their meaning and rule (:class:`EnvParam`); a
+  subclass (a preset) may change defaults in ``DEFAULTS`` without repeating ``__init__``.
   They are validated before the body of ``__init__`` runs (a bad value raises
   :class:`~sgim.config.ConfigError` naming ``env.<key>``), are what
   ``parameters()`` returns and ``config.toml`` records, and are what
@@ -105,6 +106,7 @@ class Environment(ABC):
     outcome_spaces: dict[str, OutcomeSpace]
     context_spaces: dict[str, OutcomeSpace] = {}
     PARAMETERS: dict[str, EnvParam] = {}
+    DEFAULTS: dict = {}
     change_tolerance: float = 1e-9
     _parameters: dict = {}
 
@@ -118,8 +120,9 @@ class Environment(ABC):
 
         @functools.wraps(init)
         def __init__(self, *args, **kw) -> None:
-            values = cls._bind(args, kw)
-            if "_parameters" not in self.__dict__:    # the outermost __init__: the class's own parameters
+            outermost = "_parameters" not in self.__dict__
+            values = (type(self) if outermost else cls)._bind(args, kw)   # the outermost: the class's own defaults
+            if outermost:
                 self._parameters = values
             init(self, **values)
 
@@ -272,7 +275,7 @@ def _table(cls: type, init: Callable) -> dict[str, Param]:
         if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
             continue
         hint = hints.get(name)
-        default = p.default
+        default = cls.DEFAULTS.get(name, p.default)
         if hint is None and default is not inspect.Parameter.empty and default is not None:
             hint = _hint_of(default)
         declared = cls.PARAMETERS.get(name, EnvParam(""))

@@ -329,59 +329,29 @@ class GymnasiumEnv(Environment):
 
 class GymReacher(GymnasiumEnv):
     """Preset: MuJoCo Reacher-v5, posture primitives of its 2 joints, the fingertip's (x, y); the target pinned;
-    the bounds those ``auto`` measures with 5,000 episodes (set ``env.bounds="auto"`` to measure again)."""
+    the bounds ``auto`` measures with 5,000 episodes, rounded out (``env.bounds="auto"`` measures again)."""
 
     name = "gym-reacher"
     description = "Gymnasium MuJoCo Reacher-v5: 2-joint arm, posture primitives (PD), fingertip position"
-
-    def __init__(
-        self,
-        id: str = "Reacher-v5",
-        make: dict | None = None,
-        primitive: str = "posture",
-        joints: list[str] | None = None,
-        joint_ranges: dict | None = None,
-        steps: int = 25,
-        gains: tuple[float, float] = (3.0, 0.2),
-        outcomes: dict | None = None,
-        bounds: str | dict = {"fingertip": [[-0.26, -0.26], [0.26, 0.26]]},   # auto with 5,000 episodes, rounded out
-        margin: float = 0.1,
-        bounds_episodes: int = 200,
-        world_seed: int | None = 0,
-        tolerance: float = 1e-4,
-    ) -> None:
-        super().__init__(id, make, primitive, joints, joint_ranges, steps, gains,
-                         outcomes or {"fingertip": "body:fingertip"}, bounds, margin, bounds_episodes, world_seed,
-                         tolerance)
+    DEFAULTS = {"outcomes": {"fingertip": "body:fingertip"},
+                "bounds": {"fingertip": [[-0.26, -0.26], [0.26, 0.26]]}}
 
 
 class GymPusher(GymnasiumEnv):
     """Preset: MuJoCo Pusher-v5, posture primitives of shoulder pan, shoulder lift and elbow flex (ranges that
     sweep the table), the fingertip's and the object's (x, y); the world pinned (seed 1: the object within
-    the sweep); the bounds those ``auto`` measures with 5,000 episodes."""
+    the sweep); the bounds ``auto`` measures with 5,000 episodes, rounded out."""
 
     name = "gym-pusher"
     description = "Gymnasium MuJoCo Pusher-v5: 7-DoF arm, posture primitives of 3 joints (PD), fingertip and object"
-
-    def __init__(
-        self,
-        id: str = "Pusher-v5",
-        make: dict | None = None,
-        primitive: str = "posture",
-        joints: list[str] | None = ("r_shoulder_pan_joint", "r_shoulder_lift_joint", "r_elbow_flex_joint"),
-        joint_ranges: dict | None = None,
-        steps: int = 30,
-        gains: tuple[float, float] = (10.0, 1.0),
-        outcomes: dict | None = None,
-        bounds: str | dict = {"fingertip": [[0.03, -0.68], [0.9, 0.22]],    # auto with 5,000 episodes, rounded out
-                              "object": [[0.53, -0.31], [0.73, -0.07]]},
-        margin: float = 0.1,
-        bounds_episodes: int = 200,
-        world_seed: int | None = 1,
-        tolerance: float = 1e-4,
-    ) -> None:
-        ranges = joint_ranges if joint_ranges is not None else {
-            "r_shoulder_pan_joint": [0.2, 1.2], "r_shoulder_lift_joint": [0.6, 1.4], "r_elbow_flex_joint": [-1.6, -0.2]}
-        super().__init__(id, make, primitive, joints, ranges, steps, gains,
-                         outcomes or {"fingertip": "body:tips_arm", "object": "body:object"}, bounds, margin,
-                         bounds_episodes, world_seed, tolerance)
+    DEFAULTS = {
+        "id": "Pusher-v5",
+        "joints": ["r_shoulder_pan_joint", "r_shoulder_lift_joint", "r_elbow_flex_joint"],
+        "joint_ranges": {"r_shoulder_pan_joint": [0.2, 1.2], "r_shoulder_lift_joint": [0.6, 1.4],
+                         "r_elbow_flex_joint": [-1.6, -0.2]},
+        "steps": 30,
+        "gains": [10.0, 1.0],
+        "outcomes": {"fingertip": "body:tips_arm", "object": "body:object"},
+        "bounds": {"fingertip": [[0.03, -0.68], [0.9, 0.22]], "object": [[0.53, -0.31], [0.73, -0.07]]},
+        "world_seed": 1,
+    }
