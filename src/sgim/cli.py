@@ -306,6 +306,10 @@ def _learner_means(run: Path, space: str, goal: str):
 
 
 def main() -> None:
+    import os
+
+    if os.getcwd() not in sys.path:   # --env module:Class finds a module in the current folder, as `python -m` does
+        sys.path.append(os.getcwd())
     app()
 
 

@@ -42,7 +42,7 @@ import pyarrow.parquet as pq
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
 from ..config import ConfigError, to_toml
 from ..envs import env_class
-from ..evaluation import evaluate, load
+from ..evaluation import evaluate, goals_for
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from ..store.checkpoint import CheckpointError, Checkpoints
@@ -185,7 +185,7 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         write_text(out / "config.toml", to_toml({"run": run_table, "overrides": given, "parameters": config}))
     resumed_from = learner.episode if start is not None else None
 
-    goals = load(env)
+    goals = goals_for(eval_env)
     points = eval_points(episodes, eval_every)
     timings = state["timings"]
     meta = {"env": env, "algorithm": algo, "seed": int(seed), "sgim": _version()}

@@ -139,7 +139,7 @@ def _hierarchies(runs: list[RunInfo], min_share: float = 0.1) -> dict[str, dict[
 def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[[str], None]) -> list[tuple]:
     """(label, seed, space, png path, caption) for each rendered test solution."""
     from ..competence import normalised_distance
-    from ..evaluation import load
+    from ..evaluation import goals_for
     from ..store.checkpoint import CheckpointError, Checkpoints
 
     shots = []
@@ -159,7 +159,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
         learner = found[0]["learner"]
         env = learner.env
         state = env.get_state()      # every shot starts from the learner's world (it persists in mobile-push)
-        goals = load(run.env)
+        goals = goals_for(env)
         for space, g in goals.items():
             picks = np.unique(np.linspace(0, len(g) - 1, per_space).round().astype(int))
             for j, goal in zip(picks, learner.exploit(space, g[picks])):
