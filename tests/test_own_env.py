@@ -73,3 +73,20 @@ def test_register_env_refuses_a_taken_name_and_a_non_environment():
 def test_an_unknown_environment_is_one_line(name, message):
     r = CliRunner().invoke(app, ["run", "--env", name, "--algo", "random", "--episodes", "5", "--out", "x"])
     assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output
+
+
+def test_non_default_parameters_are_scored_on_goals_generated_for_them():
+    """A shorter arm is not scored on the default arm's goals: goals_for generates them with the scripted solver
+    for these parameters (reproducibly, cached), and every one is within the shorter reach."""
+    from sgim.envs import make_env
+    from sgim.evaluation import goals_for, load
+
+    short = make_env("arm-pen-joysticks", lengths=[0.35, 0.3, 0.25])
+    goals = goals_for(short, n=20)
+    shipped = load("arm-pen-joysticks")
+    assert set(goals) == set(shipped) and goals["hand"].shape == (20, 2)
+    assert np.linalg.norm(goals["hand"], axis=1).max() <= 0.9 + 1e-9 < np.linalg.norm(shipped["hand"], axis=1).max()
+    assert all(np.array_equal(goals[k], goals_for(make_env("arm-pen-joysticks", lengths=[0.35, 0.3, 0.25]), n=20)[k])
+               for k in goals)
+    default = goals_for(make_env("arm-pen-joysticks"))
+    assert all(np.array_equal(default[k], shipped[k]) for k in shipped)
