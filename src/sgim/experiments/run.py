@@ -42,7 +42,7 @@ import pyarrow.parquet as pq
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config, unused_keys
 from ..config import integer, to_toml
 from ..envs import env_class
-from ..evaluation import evaluate, load
+from ..evaluation import evaluate, goals_for
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
@@ -203,7 +203,7 @@ def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, 
         write_text(out / "config.toml", text)
     resumed_from = learner.episode if start is not None else None
 
-    goals = load(env)
+    goals = goals_for(eval_env)
     meta = {"env": env, "algorithm": algo, "seed": run_table["seed"], "config": digest}
     t0 = time.perf_counter()
     wall0 = state.wall_s
