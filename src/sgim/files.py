@@ -82,13 +82,13 @@ def make_folder(path: str | Path) -> Path:
 
 
 def check_file_target(path: str | Path) -> Path:
-    """Check that the file ``path`` can be written (its folder made if absent); OutputError says why not."""
+    """Check, creating nothing, that the file ``path`` can be written; OutputError says why not."""
     path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"output file {path} is a folder")
+    check_folder(path.parent)
     if len(os.fsencode(path.name)) > _name_max(path.parent):
         raise OutputError(f"output file {path}: the name is longer than the file system allows")
-    make_folder(path.parent)
+    if path.is_dir():
+        raise OutputError(f"output file {path} is a folder")
     return path
 
 
