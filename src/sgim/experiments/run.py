@@ -172,10 +172,10 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         return _run_locked(env, algo, out, config, run_table, overrides, progress, resume, notify)
 
 
-def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify) -> RunResult:
-    episodes, eval_every, checkpoint_every = run_table["episodes"], run_table["eval_every"], run_table["checkpoint_every"]
+def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resume, notify):
+    """(learner, eval_env, state, config digest, episode resumed from or None) of the locked folder ``out``,
+    or a RunResult when it is finished already; a new run writes config.toml."""
     checkpoints = Checkpoints(out / "checkpoints")
-    start = None
     if (out / "config.toml").exists():
         if not resume:
             raise occupied_error(out)
@@ -183,26 +183,31 @@ def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, 
         if is_finished(out):
             return read_result(out)
         clean_temporaries(out)
-        start = checkpoints.latest(notify, _checkpoint_check(run_table, config_digest(saved), episodes))
-        if start is None and checkpoints.files():
+        digest = config_digest(saved)
+        start = checkpoints.latest(notify, _checkpoint_check(run_table, digest, run_table["episodes"]))
+        if start is not None:
+            root = start[0]
+            return root["learner"], root["eval_env"], _restored_state(root["run"]), digest, root["learner"].episode
+        if checkpoints.files():
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
     elif occupied(out):
         raise occupied_error(out)
-    if start is not None:
-        root = start[0]
-        learner, eval_env, state = root["learner"], root["eval_env"], _restored_state(root["run"])
-        digest = config_digest(saved)
-    else:
-        learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
-        eval_env = make_env_from(env, config)
-        state = RunState()
-        clean_temporaries(out)
-        given = {k: config[k] for k in (overrides or {})}
-        text = to_toml({"run": run_table, "overrides": given, "parameters": config})
-        digest = config_digest(tomllib.loads(text))
-        write_text(out / "config.toml", text)
-    resumed_from = learner.episode if start is not None else None
+    learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
+    eval_env = make_env_from(env, config)
+    clean_temporaries(out)
+    given = {k: config[k] for k in (overrides or {})}
+    text = to_toml({"run": run_table, "overrides": given, "parameters": config})
+    write_text(out / "config.toml", text)
+    return learner, eval_env, RunState(), config_digest(tomllib.loads(text)), None
 
+
+def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify) -> RunResult:
+    started = _start(env, algo, out, config, run_table, overrides, resume, notify)
+    if isinstance(started, RunResult):
+        return started
+    learner, eval_env, state, digest, resumed_from = started
+    episodes, eval_every, checkpoint_every = run_table["episodes"], run_table["eval_every"], run_table["checkpoint_every"]
+    checkpoints = Checkpoints(out / "checkpoints")
     goals = goals_for(eval_env)
     meta = {"env": env, "algorithm": algo, "seed": run_table["seed"], "config": digest}
     t0 = time.perf_counter()
