@@ -193,7 +193,8 @@ def sweep(
     """Run every combination of a sweep file, each as its own run folder; finished runs are skipped, unfinished resumed."""
     import os
 
-    from .experiments.sweep import PlainDisplay, RichDisplay, check_cluster, load_sweep, run_state, run_sweep
+    from .experiments.display import PlainDisplay, RichDisplay
+    from .experiments.sweep import check_cluster, load_sweep, run_state, run_sweep
 
     if jobs is not None and jobs < 1:
         die(f"--jobs must be >= 1, got {jobs}")
