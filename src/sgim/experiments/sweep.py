@@ -44,6 +44,7 @@ import itertools
 import math
 import os
 import re
+import threading
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -249,8 +250,9 @@ def check_cluster(address: str, timeout: float) -> None:
 
 
 def _handshake(address: str, timeout: float) -> None:
-    """Open a Dask connection to ``address`` and exchange the handshake, all within ``timeout`` seconds
-    (``Client`` alone waits for ever on a server that accepts and never answers)."""
+    """Open a Dask connection to ``address`` and exchange the handshake, all within ``timeout`` seconds, in a
+    thread of its own (``Client`` alone waits for ever on a server that accepts and never answers); SweepError
+    when it fails (whatever a server that is not a Dask scheduler answered)."""
     import asyncio
 
     from distributed.comm import connect as dask_connect
@@ -259,7 +261,23 @@ def _handshake(address: str, timeout: float) -> None:
         comm = await dask_connect(address, timeout=timeout)
         await comm.close()
 
-    asyncio.run(asyncio.wait_for(probe(), timeout))
+    failed: list = []
+
+    def attempt() -> None:
+        try:
+            asyncio.run(asyncio.wait_for(probe(), timeout))
+        except Exception as e:      # a closed port, a timeout, or a server speaking another protocol
+            failed.append(e)
+        else:
+            failed.append(None)
+
+    thread = threading.Thread(target=attempt, name="sgim-cluster-probe", daemon=True)
+    thread.start()
+    thread.join(timeout + 2)
+    reason = failed[0] if failed else TimeoutError("no answer")
+    if reason is not None:
+        why = str(reason).splitlines()[0] if str(reason) else type(reason).__name__
+        raise SweepError(f"no Dask scheduler answered at {address} within {timeout:g} s ({why})")
 
 
 def connect(address: str, timeout: float = 5.0):
@@ -269,8 +287,8 @@ def connect(address: str, timeout: float = 5.0):
         from distributed import Client
     except ImportError:
         raise SweepError("--cluster needs the Dask 'distributed' package: pip install 'sgim[cluster]'") from None
+    _handshake(address, timeout)
     try:
-        _handshake(address, timeout)
         return Client(address, timeout=f"{timeout}s", set_as_default=False)
     except (OSError, ValueError) as e:  # the comm layer's errors (TimeoutError is one), a malformed address
         reason = str(e).splitlines()[0] if str(e) else type(e).__name__
