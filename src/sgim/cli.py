@@ -2,7 +2,7 @@
 reports; list environments, algorithms and parameters.
 
 One place (:class:`_Commands`) turns the library's expected errors (configuration, run folder, damaged
-file, output location, cluster: :data:`EXPECTED`) and every usage error into one line on stderr naming the
+file, output location, cluster: ``_expected()``) and every usage error into one line on stderr naming the
 problem and exit code 2; an unexpected error keeps its traceback (it is a bug).  SIGINT and SIGTERM end a
 command with exit code 130; a run stops at its next episode, its last checkpoint intact.
 """
