@@ -1,6 +1,8 @@
 """The README's "Your own environment": its example, as a user would run it (a module in the current
 folder named by --env module:Class), registered by name, and passing the checker."""
 
+import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -11,7 +13,7 @@ from typer.testing import CliRunner
 
 import sgim
 from sgim.cli import app
-from sgim.envs import ENVIRONMENTS, env_class, env_reference, register_env
+from sgim.envs import ENVIRONMENTS, env_class, env_reference, make_env, register_env
 from sgim.envs.checker import check_env
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -90,3 +92,96 @@ def test_non_default_parameters_are_scored_on_goals_generated_for_them():
                for k in goals)
     default = goals_for(make_env("arm-pen-joysticks"))
     assert all(np.array_equal(default[k], shipped[k]) for k in shipped)
+
+
+# ------------------------------------------------------------------ run folders and sweeps
+def test_a_run_records_the_goals_it_is_scored_on_and_takes_given_ones(tmp_path):
+    from sgim.config import ConfigError
+    from sgim.evaluation import test_goals
+    from sgim.experiments.run import RunFolderError, run_experiment
+
+    mine = {"hand": np.array([[0.5, 0.2], [0.3, -0.4], [0.6, 0.0]])}
+    out = tmp_path / "run"
+    result = run_experiment("simple-arm", "sagg-riac", 60, out, eval_every=30, checkpoint_every=20, test_goals=mine)
+    assert set(result.summary["final_error"]) == {"hand"}
+    assert result.summary["test_goals"]["goals"] == {"hand": 3}
+    np.testing.assert_array_equal(test_goals.read(out / "test_goals.npz", make_env("simple-arm"))["hand"], mine["hand"])
+    spaces = json.loads((out / "spaces.json").read_text())
+    assert spaces["outcome_spaces"]["hand"]["low"] == [-0.5, -1.0]
+    other = {"hand": mine["hand"] + 0.1}
+    with pytest.raises(RunFolderError, match="was scored on other test goals"):
+        run_experiment("simple-arm", "sagg-riac", 60, out, eval_every=30, checkpoint_every=20, resume=True,
+                       test_goals=other)
+    for bad, message in (({"pen": mine["hand"]}, "simple-arm has no outcome space 'pen'"),
+                         ({"hand": np.zeros((2, 3))}, "'hand' must be an (n, 2) array"),
+                         ({"hand": np.array([[np.nan, 0.0]])}, "non-finite goal")):
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            run_experiment("simple-arm", "sagg-riac", 60, tmp_path / "x", test_goals=bad)
+        assert not (tmp_path / "x").exists()
+
+
+def test_sgim_run_takes_a_goals_file(tmp_path):
+    from sgim.evaluation import test_goals
+
+    test_goals.save(tmp_path / "g.npz", {"hand": np.array([[0.5, 0.2], [0.4, 0.4]])})
+    r = CliRunner().invoke(app, ["run", "--env", "simple-arm", "--algo", "sagg-riac", "--episodes", "40",
+                                 "--eval-every", "40", "--goals", str(tmp_path / "g.npz"), "--out", str(tmp_path / "o"),
+                                 "--quiet"])
+    assert r.exit_code == 0, r.output
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    r = CliRunner().invoke(app, ["run", "--env", "simple-arm", "--algo", "sagg-riac", "--episodes", "40",
+                                 "--goals", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "p")])
+    assert r.exit_code == 2 and "not a .npz of goal arrays" in r.output and not (tmp_path / "p").exists()
+
+
+def test_run_experiment_takes_an_environment_object(tmp_path):
+    import tomllib
+
+    from sgim.experiments.run import run_experiment
+
+    env = make_env("simple-arm", noise=0.0)
+    result = run_experiment(env, "sagg-riac", 40, tmp_path / "o", eval_every=40)
+    config = tomllib.loads((tmp_path / "o" / "config.toml").read_text())
+    assert config["overrides"] == {"env.noise": 0.0} and config["run"]["env"] == "simple-arm"
+    assert result.summary["final_error"]["hand"] < 1.0
+
+
+def test_a_user_environment_through_a_sweep_killed_resumed_and_reported(tmp_path):
+    """toy_env.Registers, defined in a test module and registered here: sgim sweep --jobs 2 (its workers import
+    the module by its reference), killed by SIGKILL after its first checkpoints, the same sweep run again
+    resumes and ends with the files of runs never interrupted; sgim report draws it."""
+    import signal
+    import subprocess
+    import time
+
+    import toy_env
+    from sgim.experiments.run import run_experiment
+
+    register_env(toy_env.Registers)
+    assert env_reference(toy_env.Registers) == "toy_env:Registers"
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[sweep]\nenvs = ["toy-registers"]\nalgorithms = ["sagg-riac", "im-pb"]\nseeds = [0]\n'
+                     'episodes = 1500\neval_every = 500\ncheckpoint_every = 100\nout = "runs"\n')
+    tests = str(Path(__file__).resolve().parent)
+    script = ("import sys; sys.path.insert(0, sys.argv[1]); import toy_env; from sgim.envs import register_env; "
+              "register_env(toy_env.Registers); from sgim.cli import app; app(sys.argv[2:])")
+    proc = subprocess.Popen([sys.executable, "-c", script, tests, "sweep", str(sweep), "--jobs", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not list((tmp_path / "runs").rglob("ckpt-*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    assert list((tmp_path / "runs").rglob("ckpt-*.npz")), proc.stderr.read().decode()
+    r = CliRunner().invoke(app, ["sweep", str(sweep), "--jobs", "2"])
+    assert r.exit_code == 0 and "resumed from episode" in r.output, r.output
+    for algo in ("sagg-riac", "im-pb"):
+        straight = run_experiment("toy-registers", algo, 1500, tmp_path / "straight" / algo, eval_every=500,
+                                  checkpoint_every=100)
+        folder = tmp_path / "runs" / "toy-registers" / algo / "seed-0"
+        for name in ("episodes.parquet", "metrics.parquet"):
+            assert (folder / name).read_bytes() == (straight.out / name).read_bytes(), (algo, name)
+    r = CliRunner().invoke(app, ["report", str(tmp_path / "runs")])
+    assert r.exit_code == 0, r.output
+    page = (tmp_path / "runs" / "report" / "index.html").read_text()
+    assert "toy-registers" in page and "fig-solution-" in page

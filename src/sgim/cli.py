@@ -131,7 +131,7 @@ def die(message: str) -> None:
 
 @app.command()
 def run(
-    env: str = typer.Option(..., help="environment name (see `sgim envs`)"),
+    env: str = typer.Option(..., help="environment name (see `sgim envs`) or package.module:Class"),
     algo: str = typer.Option(..., help="algorithm name (see `sgim algos`)"),
     episodes: int = typer.Option(25000, help="number of learning episodes"),
     seed: int = typer.Option(0, help="the run's seed: every random draw flows from it"),
@@ -140,9 +140,11 @@ def run(
     checkpoint_every: int = typer.Option(1000, help="save the whole state every N episodes (and at the end)"),
     resume: bool = typer.Option(False, "--resume", help="continue the run folder --out from its last good checkpoint"),
     set_: List[str] = typer.Option([], "--set", help="override a parameter: key=value (see `sgim params`)"),
+    goals: Optional[Path] = typer.Option(None, help="test goals to score the run on: a .npz of one (n, dim) array "
+                                                    "per outcome space (default: the environment's)"),
     quiet: bool = typer.Option(False, help="no progress bar"),
 ) -> None:
-    """Run one experiment and write its folder (config, checkpoints, episodes, metrics, summary, plot)."""
+    """Run one experiment and write its folder (config, test goals, checkpoints, episodes, metrics, summary, plots)."""
     from .experiments.run import run_experiment, validate
 
     overrides = parse_overrides(set_)
@@ -165,7 +167,8 @@ def run(
 
         result = run_experiment(env, algo, episodes, out, seed=seed, eval_every=eval_every,
                                 overrides=overrides, progress=progress, checkpoint_every=checkpoint_every,
-                                resume=resume, notify=lambda m: typer.echo(f"warning: {m}", err=True))
+                                resume=resume, notify=lambda m: typer.echo(f"warning: {m}", err=True),
+                                test_goals=goals)
     if INTERRUPTS.requested:        # interrupted during the last evaluation or the final writes
         raise KeyboardInterrupt
     s = result.summary

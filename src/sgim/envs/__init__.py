@@ -17,6 +17,7 @@ when the registry or an entry point knows it, else ``module:Class``).
 from __future__ import annotations
 
 import importlib
+import sys
 
 from .arm_pen_joysticks import ArmPenJoysticks
 from .arm_sounds import ArmSounds
@@ -64,8 +65,11 @@ def entry_points() -> dict[str, str]:
     return {ep.name: ep.value for ep in found(group=ENTRY_POINTS)}
 
 
-def env_class(name: str) -> type[Environment]:
-    """The environment class of ``name``: registered, declared by an entry point, or ``module:Class``."""
+def env_class(name: str, imports: bool = True) -> type[Environment]:
+    """The environment class of ``name``: registered, declared by an entry point, or ``module:Class``.
+
+    With ``imports=False`` (a checkpoint being loaded) ``module:Class`` is only looked up in a module already
+    imported: reading a file never imports code the file names."""
     if not isinstance(name, str):
         raise UnknownNameError(f"an environment is named by a string, got {name!r}")
     if name in ENVIRONMENTS:
@@ -74,7 +78,7 @@ def env_class(name: str) -> type[Environment]:
     if name in declared:
         return _import(declared[name], f"entry point {name!r} ({declared[name]})")
     if ":" in name:
-        return _import(name, repr(name))
+        return _import(name, repr(name), imports)
     known = list(ENVIRONMENTS) + [n for n in declared if n not in ENVIRONMENTS]
     raise UnknownNameError(f"unknown environment {name!r}; choose one of: {', '.join(known)} "
                            "(or give package.module:Class)")
@@ -97,8 +101,11 @@ def _path(cls: type) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
-def _import(path: str, what: str) -> type[Environment]:
+def _import(path: str, what: str, imports: bool = True) -> type[Environment]:
     module, _, qualname = path.partition(":")
+    if not imports and module not in sys.modules:
+        raise UnknownNameError(f"environment {what} is in a module not imported; import it (name it with --env, "
+                               "register it, or install it with an entry point) before loading a checkpoint of it")
     try:
         obj = importlib.import_module(module)
         for part in qualname.split("."):

@@ -133,11 +133,8 @@ def load(env_name: str) -> dict[str, np.ndarray]:
 def goals_for(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> dict[str, np.ndarray]:
     """The test goals of ``env`` as configured (see the module docstring); generated ones are cached."""
     cls = type(env)
-    if n == DEFAULT_N and seed == DEFAULT_SEED and env.parameters() == cls.default_parameters() \
-            and env_reference(cls) == env.name:
-        found = shipped(env.name)
-        if found is not None:
-            return found
+    if n == DEFAULT_N and seed == DEFAULT_SEED and source(env) == "shipped":
+        return shipped(env.name)
     key = (env_reference(cls), json.dumps(env.parameters(), sort_keys=True), n, seed)
     if key not in _CACHE:
         _CACHE[key] = make(env.clone(), n, seed)
@@ -169,8 +166,8 @@ def save(path: str | Path, goals: dict[str, np.ndarray]) -> Path:
 
 
 def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
-    """A goal set from ``path`` for ``env``: ConfigError naming the file and what is wrong (not an npz, a space
-    the environment does not have, a wrong shape, a non-finite goal, no goal)."""
+    """A goal set from the ``.npz`` file ``path`` for ``env``: ConfigError naming the file and what is wrong (not
+    an npz, a space the environment does not have, a wrong shape, a non-finite goal, no goal)."""
     path = Path(path)
     where = f"test goals {path}"
     if not path.is_file():
@@ -180,15 +177,30 @@ def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
             goals = {k: np.asarray(data[k]) for k in data.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         raise ConfigError(f"{where}: not a .npz of goal arrays ({type(e).__name__})") from None
-    if not goals:
+    return check(goals, env, where)
+
+
+def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str, np.ndarray]:
+    """``goals`` ({space: (n, dim) numbers}, a subset of ``env``'s spaces) as float arrays in the environment's
+    order; ConfigError naming ``where`` and what is wrong."""
+    if not isinstance(goals, dict) or not goals:
         raise ConfigError(f"{where}: holds no goals")
+    out = {}
     for k, g in goals.items():
         if k not in env.outcome_spaces:
             raise ConfigError(f"{where}: {env.name} has no outcome space {k!r}; spaces: {', '.join(env.outcome_spaces)}")
+        g = np.asarray(g)
         dim = env.outcome_spaces[k].dim
         if g.ndim != 2 or g.shape[1] != dim or len(g) == 0 or g.dtype.kind not in "iuf":
             raise ConfigError(f"{where}: {k!r} must be an (n, {dim}) array of numbers with n >= 1, got {g.dtype} {g.shape}")
         if not np.all(np.isfinite(g)):
             raise ConfigError(f"{where}: {k!r} holds a non-finite goal")
-        goals[k] = g.astype(float)
-    return {k: goals[k] for k in env.outcome_spaces if k in goals}
+        out[k] = g.astype(float)
+    return {k: out[k] for k in env.outcome_spaces if k in out}
+
+
+def source(env: Environment) -> str:
+    """Where :func:`goals_for` takes ``env``'s goals from: "shipped" or "generated"."""
+    cls = type(env)
+    default = env.parameters() == cls.default_parameters() and env_reference(cls) == env.name
+    return "shipped" if default and shipped(env.name) is not None else "generated"

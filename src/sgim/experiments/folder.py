@@ -113,7 +113,7 @@ def check_same_run(out: Path, run_table: dict, config: dict) -> dict:
         if key != "checkpoint_every" and old_run.get(key) != value:
             raise RunFolderError(f"run folder {out} was made with {key} = {old_run.get(key)!r}, not {value!r}; "
                                  "give the same options to resume it (nothing was changed)")
-    defaults = resolve_config(run_table["env"], run_table["algorithm"])
+    defaults = resolve_config(run_table.get("env_class", run_table["env"]), run_table["algorithm"])
     for key in dict.fromkeys([*old_params, *config]):
         was = old_params.get(key, defaults.get(key))   # a key added since the run was made: its default then
         if was != config.get(key):

@@ -1,6 +1,9 @@
 """A run: environment + algorithm + parameters + seed, written to a folder.
 
-    OUT/config.toml          the fully resolved configuration: [run], [overrides] (what was --set), [parameters]
+    OUT/config.toml          the fully resolved configuration: [run] (env, env_class for an environment found
+                             by its import path, algorithm, options), [overrides] (what was --set), [parameters]
+    OUT/test_goals.npz       the test goals the run is scored on (given, shipped or generated: sgim.evaluation)
+    OUT/spaces.json          every outcome and context space's bounds (what normalised the errors)
     OUT/checkpoints/         ckpt-<episode>.npz: the whole state every checkpoint_every episodes and at the
                              end, the last two kept (see :mod:`sgim.store.checkpoint`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
@@ -40,9 +43,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config, unused_keys
-from ..config import integer, to_toml
-from ..envs import env_class
-from ..evaluation import evaluate, goals_for
+from ..config import ConfigError, integer, to_toml
+from ..envs import Environment, env_class, env_reference
+from ..evaluation import evaluate, test_goals as goal_sets
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
@@ -84,14 +87,30 @@ class RunResult:
     resumed_from: int | None = None
 
 
-def validate(env: str, algo: str, episodes: int, seed: int, eval_every: int, checkpoint_every: int = 1) -> None:
+def validate(env: str | Environment, algo: str, episodes: int, seed: int, eval_every: int,
+             checkpoint_every: int = 1) -> None:
     """Check a run's options: known names, integers (numpy's too) in :data:`LIMITS` (TypeError or ConfigError
     naming the option)."""
-    env_class(env)
+    if not isinstance(env, Environment):
+        env_class(env)
     algorithm(algo)
     for name, value in (("episodes", episodes), ("eval_every", eval_every), ("seed", seed),
                         ("checkpoint_every", checkpoint_every)):
         integer(name, value, *LIMITS[name])
+
+
+def run_table_of(env: str | Environment, algo: str, seed: int, episodes: int, eval_every: int,
+                 checkpoint_every: int) -> dict:
+    """The ``[run]`` table of config.toml: the environment's name (and ``env_class``, what another process
+    imports to find its class, when that is not the name: ``sgim.envs.env_reference``), the algorithm and
+    the options."""
+    cls = type(env) if isinstance(env, Environment) else env_class(env)
+    table = {"env": cls.name, "algorithm": algo, "seed": int(seed), "episodes": int(episodes),
+             "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
+    reference = env_reference(cls)
+    if reference != cls.name:
+        table["env_class"] = reference
+    return table
 
 
 def eval_point(i: int, episodes: int, every: int) -> int | None:
@@ -139,16 +158,21 @@ def _restored_state(x) -> RunState:
     return RunState(x["rows"], x["next_eval"], x["pairs"], t["wall"], t["eval"], t["checkpoint"])
 
 
-def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: int = 0, eval_every: int = 1000,
-                   overrides: dict | None = None, progress: Callable[[int, int], None] | None = None,
-                   checkpoint_every: int = 1000, resume: bool = False,
-                   notify: Callable[[str], None] | None = None) -> RunResult:
-    """Run ``algo`` on ``env`` for ``episodes`` episodes and write the run folder ``out``.
+def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | Path, seed: int = 0,
+                   eval_every: int = 1000, overrides: dict | None = None,
+                   progress: Callable[[int, int], None] | None = None, checkpoint_every: int = 1000,
+                   resume: bool = False, notify: Callable[[str], None] | None = None,
+                   test_goals: dict | str | Path | None = None) -> RunResult:
+    """Run ``algo`` on ``env`` (a name, ``package.module:Class``, or an environment object, whose parameters
+    become the run's ``env.*`` keys) for ``episodes`` episodes and write the run folder ``out``.
 
-    ``progress(done, total)`` is called after each episode (after each batch with ``learner.batch`` > 1); ``notify(message)``
-    reports a skipped corrupted checkpoint or a parameter the algorithm does not use (default: a line on stderr).
-    Everything is checked before anything is written: the options (TypeError, ConfigError), the folder
-    (RunFolderError, OutputError).  The folder is locked for the run's life (:func:`folder_lock`)."""
+    The run is scored on ``test_goals`` ({space: (n, dim)} or a ``.npz`` file) when given, else on the
+    environment's (:func:`sgim.evaluation.goals_for`); they are written to ``OUT/test_goals.npz`` and a
+    resumed run reads them there.  ``progress(done, total)`` is called after each episode (after each batch
+    with ``learner.batch`` > 1); ``notify(message)`` reports a skipped corrupted checkpoint or a parameter the
+    algorithm does not use (default: a line on stderr).  Everything is checked before anything is written:
+    the options (TypeError, ConfigError), the environment's parameters and the test goals (ConfigError), the
+    folder (RunFolderError, OutputError).  The folder is locked for the run's life (:func:`folder_lock`)."""
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     if not isinstance(out, (str, Path)):
         raise TypeError(f"out must be a path, got {out!r}")
@@ -156,11 +180,15 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
         raise TypeError(f"overrides must be a dict of key: value, got {overrides!r}")
     out = Path(out)
     notify = notify or _stderr
-    config = resolve_config(env, algo, overrides)
-    run_table = {"env": env, "algorithm": algo, "seed": int(seed), "episodes": int(episodes),
-                 "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
+    run_table = run_table_of(env, algo, seed, episodes, eval_every, checkpoint_every)
+    if isinstance(env, Environment):
+        overrides = _object_overrides(env, overrides)
+    reference = run_table.get("env_class", run_table["env"])
+    config = resolve_config(reference, algo, overrides)
     for key in unused_keys(algo, overrides or {}):
         notify(f"{key} is not used by {algo}; it is recorded in config.toml but changes nothing")
+    eval_env = make_env_from(reference, config)         # the environment's own checks, before anything is written
+    given = _given_goals(test_goals, eval_env)
     check_folder(out)
     if (out / "config.toml").exists() and not resume:
         raise occupied_error(out)
@@ -169,17 +197,58 @@ def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: in
                else occupied_error(out))
     make_folder(out)
     with folder_lock(out):
-        return _run_locked(env, algo, out, config, run_table, overrides, progress, resume, notify)
+        return _run_locked(reference, algo, out, config, run_table, overrides, progress, resume, notify,
+                           eval_env, given)
 
 
-def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resume, notify):
-    """(learner, eval_env, state, config digest, episode resumed from or None) of the locked folder ``out``,
-    or a RunResult when it is finished already; a new run writes config.toml."""
+def _object_overrides(env: Environment, overrides: dict | None) -> dict:
+    """The ``env.*`` keys of an environment object's parameters that differ from its class's defaults, with
+    ``overrides``; ConfigError when ``overrides`` sets ``env.*`` keys too."""
+    overrides = dict(overrides or {})
+    if any(k.startswith("env.") for k in overrides):
+        raise ConfigError("env.* parameters go to the environment when an environment object is given")
+    defaults = type(env).default_parameters()
+    overrides.update({f"env.{k}": v for k, v in env.parameters().items() if v != defaults.get(k)})
+    return overrides
+
+
+def _given_goals(goals, env: Environment) -> tuple[dict, str] | None:
+    """(goals, source) of the test goals given to a run, checked against ``env``; None when none are given."""
+    if goals is None:
+        return None
+    if isinstance(goals, (str, Path)):
+        return goal_sets.read(goals, env), "given"
+    if isinstance(goals, dict):
+        return goal_sets.check(goals, env, "test_goals"), "given"
+    raise TypeError(f"test_goals must be a dict of goal arrays or a .npz path, got {goals!r}")
+
+
+def _folder_goals(out: Path, env: Environment, given) -> tuple[dict, str]:
+    """The goals a resumed run is scored on: its folder's test_goals.npz (RunFolderError when other goals are
+    given now), or, in a folder made before runs recorded them, the environment's."""
+    path = out / goal_sets.FILE
+    if not path.exists():
+        return given or (goal_sets.goals_for(env), goal_sets.source(env))
+    try:
+        goals = goal_sets.read(path, env)
+    except ConfigError as e:
+        raise RunFolderError(f"{e}; nothing was changed") from None
+    if given is not None and goal_sets.digest(given[0]) != goal_sets.digest(goals):
+        raise RunFolderError(f"run folder {out} was scored on other test goals ({path}); give the same ones or "
+                             "none to resume it (nothing was changed)")
+    return goals, "folder"
+
+
+def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resume, notify, eval_env, given):
+    """(learner, eval_env, state, config digest, episode resumed from or None, (goals, source)) of the locked
+    folder ``out``, or a RunResult when it is finished already; a new run writes config.toml, its test goals
+    and its spaces' bounds (spaces.json)."""
     checkpoints = Checkpoints(out / "checkpoints")
     if (out / "config.toml").exists():
         if not resume:
             raise occupied_error(out)
         saved = check_same_run(out, run_table, config)
+        goals = _folder_goals(out, eval_env, given)
         if is_finished(out):
             return read_result(out)
         clean_temporaries(out)
@@ -187,29 +256,42 @@ def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resum
         start = checkpoints.latest(notify, _checkpoint_check(run_table, digest, run_table["episodes"]))
         if start is not None:
             root = start[0]
-            return root["learner"], root["eval_env"], _restored_state(root["run"]), digest, root["learner"].episode
+            return (root["learner"], root["eval_env"], _restored_state(root["run"]), digest, root["learner"].episode,
+                    goals)
         if checkpoints.files():
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
     elif occupied(out):
         raise occupied_error(out)
     learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
-    eval_env = make_env_from(env, config)
+    goals = given or (goal_sets.goals_for(eval_env), goal_sets.source(eval_env))
     clean_temporaries(out)
-    given = {k: config[k] for k in (overrides or {})}
-    text = to_toml({"run": run_table, "overrides": given, "parameters": config})
+    set_keys = {k: config[k] for k in (overrides or {})}
+    text = to_toml({"run": run_table, "overrides": set_keys, "parameters": config})
     write_text(out / "config.toml", text)
-    return learner, eval_env, RunState(), config_digest(tomllib.loads(text)), None
+    goal_sets.save(out / goal_sets.FILE, goals[0])
+    write_json(out / "spaces.json", spaces_record(eval_env))
+    return learner, eval_env, RunState(), config_digest(tomllib.loads(text)), None, goals
 
 
-def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify) -> RunResult:
-    started = _start(env, algo, out, config, run_table, overrides, resume, notify)
+def spaces_record(env: Environment) -> dict:
+    """Every outcome and context space's bounds and meaning (spaces.json: what normalised the run's errors,
+    e.g. bounds an environment measured)."""
+    def one(s):
+        return {"low": s.low.tolist(), "high": s.high.tolist(), "description": s.description}
+
+    return {"outcome_spaces": {k: one(s) for k, s in env.outcome_spaces.items()},
+            "context_spaces": {k: one(s) for k, s in env.context_spaces.items()}}
+
+
+def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify,
+                eval_env, given) -> RunResult:
+    started = _start(env, algo, out, config, run_table, overrides, resume, notify, eval_env, given)
     if isinstance(started, RunResult):
         return started
-    learner, eval_env, state, digest, resumed_from = started
+    learner, eval_env, state, digest, resumed_from, (goals, source) = started
     episodes, eval_every, checkpoint_every = run_table["episodes"], run_table["eval_every"], run_table["checkpoint_every"]
     checkpoints = Checkpoints(out / "checkpoints")
-    goals = goals_for(eval_env)
-    meta = {"env": env, "algorithm": algo, "seed": run_table["seed"], "config": digest}
+    meta = {"env": run_table["env"], "algorithm": algo, "seed": run_table["seed"], "config": digest}
     t0 = time.perf_counter()
     wall0 = state.wall_s
     while True:
@@ -237,13 +319,13 @@ def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, 
         if progress is not None:
             progress(learner.episode, episodes)
     state.wall_s = wall0 + (time.perf_counter() - t0)
-    result = _write_results(out, learner, state, run_table)
+    result = _write_results(out, learner, state, run_table, goals)
     result.status = "resumed" if resumed_from is not None else "finished"
     result.resumed_from = resumed_from
     return result
 
 
-def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict) -> RunResult:
+def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict, goals: dict) -> RunResult:
     """episodes.parquet, metrics.parquet, the run's figures, then summary.json (the end marker)."""
     rows = state.rows
     metrics = pa.table({
@@ -272,6 +354,7 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
         "test_sequence_length": {r[1]: r[5] for r in last},
         "test_procedure_share": {r[1]: r[6] for r in last},
         "strategy_share": strategy_share(learner.memory),
+        "test_goals": {"digest": goal_sets.digest(goals), "goals": {k: len(v) for k, v in goals.items()}},
     }
     if learner.memory.teacher_names:
         summary["teacher_share"] = teacher_share(learner.memory)

@@ -51,12 +51,12 @@ from pathlib import Path
 
 from ..algorithms import algorithm, resolve_config
 from ..config import ConfigError, to_toml
-from ..envs import UnknownNameError, env_class
+from ..envs import UnknownNameError, env_class, env_reference
 from ..files import DamagedFileError, check_folder, read_text, write_text
 from ..store.results import is_finished, variant_label
 from .folder import RunFolderError, check_same_run, in_use, occupied
 from .display import PlainDisplay
-from .run import validate
+from .run import run_table_of, validate
 from .workers import SweepOutcome, run_cluster, run_local
 
 KEYS = ("envs", "algorithms", "seeds", "episodes", "eval_every", "checkpoint_every", "out", "set")
@@ -73,7 +73,8 @@ class SweepError(ConfigError):
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a sweep: what ``run_experiment`` needs, and the folder name relative to the sweep's root."""
+    """One run of a sweep: what ``run_experiment`` needs (``env``: the reference a worker imports, see
+    ``sgim.envs.env_reference``), and the folder name relative to the sweep's root."""
 
     env: str
     algorithm: str
@@ -150,9 +151,10 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     episodes = _int(section, "episodes", None, 1)
     eval_every = _int(section, "eval_every", 1000, 1)
     checkpoint_every = _int(section, "checkpoint_every", 1000, 1)
+    references = {}     # what a worker process imports to find each environment's class (sgim.envs.env_reference)
     for e in envs:
         try:
-            env_class(e)
+            references[e] = env_reference(env_class(e))
         except UnknownNameError as err:
             raise SweepError(f"sweep.envs: {err}") from None
     for a in algos:
@@ -200,8 +202,8 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
             raise SweepError(f"sweep.set: two grid points share the folder name {variant!r}")
         labels[folder] = point
         for seed in seeds:
-            runs.append(RunSpec(env, algo, seed, episodes, eval_every, checkpoint_every, dict(point), str(root),
-                                f"{folder}/seed-{seed}"))
+            runs.append(RunSpec(references[env], algo, seed, episodes, eval_every, checkpoint_every, dict(point),
+                                str(root), f"{folder}/seed-{seed}"))
     return Sweep(path, root, runs, grid)
 
 
@@ -222,8 +224,7 @@ def run_state(spec: RunSpec) -> str:
                          "(nothing was started)")
     if (out / "config.toml").is_file():
         config = resolve_config(spec.env, spec.algorithm, spec.overrides)
-        table = {"env": spec.env, "algorithm": spec.algorithm, "seed": spec.seed, "episodes": spec.episodes,
-                 "eval_every": spec.eval_every}
+        table = run_table_of(spec.env, spec.algorithm, spec.seed, spec.episodes, spec.eval_every, spec.checkpoint_every)
         try:
             check_same_run(out, table, config)
         except RunFolderError as e:

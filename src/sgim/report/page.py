@@ -139,7 +139,8 @@ def _hierarchies(runs: list[RunInfo], min_share: float = 0.1) -> dict[str, dict[
 def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[[str], None]) -> list[tuple]:
     """(label, seed, space, png path, caption) for each rendered test solution."""
     from ..competence import normalised_distance
-    from ..evaluation import goals_for
+    from ..config import ConfigError
+    from ..evaluation import test_goals
     from ..store.checkpoint import CheckpointError, Checkpoints, holds_a_run
 
     shots = []
@@ -159,7 +160,12 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
         learner = found[0]["learner"]
         env = learner.env
         state = env.get_state()      # every shot starts from the learner's world (it persists in mobile-push)
-        goals = goals_for(env)
+        try:                         # the goals the run was scored on (its folder's; older folders: the env's)
+            saved = run.path / test_goals.FILE
+            goals = test_goals.read(saved, env) if saved.exists() else test_goals.goals_for(env)
+        except ConfigError as e:
+            notify(f"{run.rel}: {e}; no test solutions shown")
+            continue
         for space, g in goals.items():
             picks = np.unique(np.linspace(0, len(g) - 1, per_space).round().astype(int))
             for j, goal in zip(picks, learner.exploit(space, g[picks])):

@@ -24,7 +24,8 @@ Hooks, for what is not structural:
 * :data:`HOOKS` replaces a whole object by a small state: an environment is
   saved as its name, its class reference (``sgim.envs.env_reference``: the
   registry name, or ``module:Class``), ``parameters()`` and ``get_state()``,
-  and rebuilt with ``env_class(reference)(**parameters)`` then ``set_state``.
+  and rebuilt with ``env_class(reference, imports=False)(**parameters)`` then
+  ``set_state`` (a ``module:Class`` reference is only found in a module already imported).
 
 File format (:data:`VERSION` 1): an ordinary ``.npz`` (read with
 ``allow_pickle=False``) whose members are

@@ -61,7 +61,7 @@ def _env_load(state: dict):
     from ..envs import env_class
 
     try:
-        env = env_class(state.get("class", state["name"]))(**state["parameters"])
+        env = env_class(state.get("class", state["name"]), imports=False)(**state["parameters"])
     except (ValueError, TypeError) as e:
         raise CheckpointError(f"cannot rebuild environment {state.get('name')!r}: {e}") from None
     env.set_state(state["state"])
