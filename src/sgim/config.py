@@ -232,20 +232,7 @@ def convert(key: str, value: Any, hint: Any) -> Any:
 
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
-        if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null")):
-            if type(None) in args:
-                return None
-        if isinstance(value, str):
-            value = parse_value(value)      # a --set value: a table, a list, a number, or a (bare) string
-        others = [a for a in args if a is not type(None)]
-        if len(others) == 1:
-            return convert(key, value, others[0])
-        for a in others:
-            try:
-                return convert(key, value, a)
-            except ConfigError:
-                continue
-        raise ConfigError(f"{key}: expected one of {', '.join(_type_name(a) for a in others)}, got {value!r}")
+        return _convert_union(key, value, args)
     if isinstance(value, str) and (hint is not str or value.strip()[:1] in ("'", '"')):
         try:
             value = parse_value(value)     # a --set value; a string may be bare or a quoted TOML string
@@ -268,23 +255,44 @@ def convert(key: str, value: Any, hint: Any) -> Any:
         if isinstance(value, str):
             return value
     elif origin in (tuple, list):
-        if isinstance(value, np.ndarray):
-            value = value.tolist()
-        if isinstance(value, (list, tuple)):
-            if origin is tuple and args and args[-1] is not Ellipsis:
-                if len(value) != len(args):
-                    raise ConfigError(f"{key}: expected a list of {len(args)} values, got {value!r}")
-                return [convert(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args))]
-            if not value:
-                raise ConfigError(f"{key}: expected a non-empty list, got {value!r}")
-            item = args[0] if args else Any
-            return [convert(f"{key}[{i}]", v, item) for i, v in enumerate(value)]
+        if isinstance(value, (list, tuple, np.ndarray)):
+            return _convert_sequence(key, list(value.tolist() if isinstance(value, np.ndarray) else value), origin, args)
     elif hint is dict or origin is dict:
         if isinstance(value, dict) and all(isinstance(k, str) for k in value):
             return dict(value)
     elif hint is Any or hint is None:
         return value
     raise ConfigError(f"{key}: expected {_type_name(hint, article=True)}, got {value!r}")
+
+
+def _convert_union(key: str, value: Any, args: tuple) -> Any:
+    """``value`` as the first of the types ``args`` that takes it (None for "none" when None is one)."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null")):
+        if type(None) in args:
+            return None
+    if isinstance(value, str):
+        value = parse_value(value)      # a --set value: a table, a list, a number, or a (bare) string
+    others = [a for a in args if a is not type(None)]
+    if len(others) == 1:
+        return convert(key, value, others[0])
+    for a in others:
+        try:
+            return convert(key, value, a)
+        except ConfigError:
+            continue
+    raise ConfigError(f"{key}: expected one of {', '.join(_type_name(a) for a in others)}, got {value!r}")
+
+
+def _convert_sequence(key: str, value: list, origin: type, args: tuple) -> list:
+    """A list of ``tuple[X, Y]`` (that many values) or ``tuple[X, ...]`` / ``list[X]`` (at least one), each converted."""
+    if origin is tuple and args and args[-1] is not Ellipsis:
+        if len(value) != len(args):
+            raise ConfigError(f"{key}: expected a list of {len(args)} values, got {value!r}")
+        return [convert(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args))]
+    if not value:
+        raise ConfigError(f"{key}: expected a non-empty list, got {value!r}")
+    item = args[0] if args else Any
+    return [convert(f"{key}[{i}]", v, item) for i, v in enumerate(value)]
 
 
 def _type_name(hint: Any, article: bool = False) -> str:

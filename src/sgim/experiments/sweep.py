@@ -127,36 +127,14 @@ def _int(section: dict, key: str, default: int | None, low: int) -> int:
 def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     """Parse and check a sweep file (every combination's configuration is resolved); SweepError names the problem."""
     path = Path(path)
-    try:
-        data = tomllib.loads(read_text(path))
-    except DamagedFileError as e:
-        raise SweepError(f"sweep file: {e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError(f"sweep file {path} is not valid TOML: {e}") from None
-    extra = [k for k in data if k != "sweep"]
-    if extra:
-        raise SweepError(f"sweep file {path}: unknown table or key {extra[0]!r} (everything goes under [sweep])")
-    section = data.get("sweep")
-    if not isinstance(section, dict):
-        raise SweepError(f"sweep file {path} has no [sweep] table")
-    for key in section:
-        if key not in KEYS:
-            raise SweepError(f"sweep file {path}: unknown key 'sweep.{key}'; known keys: {', '.join(KEYS)}")
-    for key in REQUIRED:
-        if key not in section:
-            raise SweepError(f"sweep file {path}: missing key 'sweep.{key}'")
+    section = _section(path)
     envs = _list(section, "envs", str)
     algos = _list(section, "algorithms", str)
     seeds = _list(section, "seeds", int)
     episodes = _int(section, "episodes", None, 1)
     eval_every = _int(section, "eval_every", 1000, 1)
     checkpoint_every = _int(section, "checkpoint_every", 1000, 1)
-    references = {}     # what a worker process imports to find each environment's class (sgim.envs.env_reference)
-    for e in envs:
-        try:
-            references[e] = env_reference(env_class(e))
-        except UnknownNameError as err:
-            raise SweepError(f"sweep.envs: {err}") from None
+    references = _references(envs)
     for a in algos:
         try:
             algorithm(a)
@@ -165,28 +143,8 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     for s in seeds:
         if s < 0:
             raise SweepError(f"sweep.seeds must be >= 0, got {s}")
-    grid = section.get("set", None)
-    if grid is not None:
-        if not isinstance(grid, dict):
-            raise SweepError("sweep.set must be a table of key = [values]")
-        if not grid:
-            raise SweepError("sweep.set is an empty grid (remove it or give each key a list of values)")
-        for key, values in grid.items():
-            if not isinstance(values, list):
-                raise SweepError(f"sweep.set.'{key}' must be a list of values, got {values!r}")
-            if not values:
-                raise SweepError(f"sweep.set.'{key}' is an empty list")
-            if any(values.count(v) > 1 for v in values):
-                raise SweepError(f"sweep.set.'{key}' has duplicate values")
-    grid = dict(grid or {})
-    out_value = section["out"]
-    if not isinstance(out_value, str) or not out_value.strip():
-        raise SweepError(f"sweep.out must be a folder path, got {out_value!r}")
-    root = Path(out) if out is not None else Path(out_value)
-    if out is None and not root.is_absolute():
-        root = path.resolve().parent / root
-    root = root.resolve()
-
+    grid = _grid(section.get("set", None))
+    root = _root(section["out"], path, out)
     points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] if grid else [{}]
     runs: list[RunSpec] = []
     labels: dict[str, dict] = {}
@@ -205,6 +163,68 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
             runs.append(RunSpec(references[env], algo, seed, episodes, eval_every, checkpoint_every, dict(point),
                                 str(root), f"{folder}/seed-{seed}"))
     return Sweep(path, root, runs, grid)
+
+
+def _section(path: Path) -> dict:
+    """The ``[sweep]`` table of the file ``path``, its keys checked."""
+    try:
+        data = tomllib.loads(read_text(path))
+    except DamagedFileError as e:
+        raise SweepError(f"sweep file: {e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SweepError(f"sweep file {path} is not valid TOML: {e}") from None
+    extra = [k for k in data if k != "sweep"]
+    if extra:
+        raise SweepError(f"sweep file {path}: unknown table or key {extra[0]!r} (everything goes under [sweep])")
+    section = data.get("sweep")
+    if not isinstance(section, dict):
+        raise SweepError(f"sweep file {path} has no [sweep] table")
+    for key in section:
+        if key not in KEYS:
+            raise SweepError(f"sweep file {path}: unknown key 'sweep.{key}'; known keys: {', '.join(KEYS)}")
+    for key in REQUIRED:
+        if key not in section:
+            raise SweepError(f"sweep file {path}: missing key 'sweep.{key}'")
+    return section
+
+
+def _references(envs: list[str]) -> dict[str, str]:
+    """What a worker process imports to find each environment's class (sgim.envs.env_reference)."""
+    references = {}
+    for e in envs:
+        try:
+            references[e] = env_reference(env_class(e))
+        except UnknownNameError as err:
+            raise SweepError(f"sweep.envs: {err}") from None
+    return references
+
+
+def _grid(grid) -> dict[str, list]:
+    """The ``[sweep.set]`` grid: every key a non-empty list of distinct values ({} without one)."""
+    if grid is None:
+        return {}
+    if not isinstance(grid, dict):
+        raise SweepError("sweep.set must be a table of key = [values]")
+    if not grid:
+        raise SweepError("sweep.set is an empty grid (remove it or give each key a list of values)")
+    for key, values in grid.items():
+        if not isinstance(values, list):
+            raise SweepError(f"sweep.set.'{key}' must be a list of values, got {values!r}")
+        if not values:
+            raise SweepError(f"sweep.set.'{key}' is an empty list")
+        if any(values.count(v) > 1 for v in values):
+            raise SweepError(f"sweep.set.'{key}' has duplicate values")
+    return dict(grid)
+
+
+def _root(out_value, path: Path, out: str | Path | None) -> Path:
+    """The sweep's output root: ``out`` (from the current folder) or ``sweep.out`` (from the file's folder)."""
+    if not isinstance(out_value, str) or not out_value.strip():
+        raise SweepError(f"sweep.out must be a folder path, got {out_value!r}")
+    root = Path(out) if out is not None else Path(out_value)
+    if out is None and not root.is_absolute():
+        root = path.resolve().parent / root
+    return root.resolve()
 
 
 def short_label(label: str) -> str:
