@@ -202,11 +202,19 @@ def draw_arm_sounds(env, obs, path: Path, title: str = "", goal=None) -> Path:
     the sounds made (pitch against strike time, marker size by intensity; the tune when reached);
     ``goal`` = (space, raw goal) is marked where it is a place (hand, an object, where a sound is struck)."""
     plt = _pyplot()
+    fig, (ax, notes) = plt.subplots(1, 2, figsize=(10.5, 5.2), gridspec_kw={"width_ratios": [3, 2]})
+    n, sounds = _sounds_table(ax, env, obs, title, goal), obs.trace["sounds"]
+    _sounds_made(notes, env, obs, n, sounds)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _sounds_table(ax, env, obs, title: str, goal) -> int:
+    """Setup2's table: board, reach, hand paths, objects carried, at reset and at the end, where sounds were
+    struck, the goal; returns the number of primitives."""
     from matplotlib.patches import Circle, Rectangle
 
-
     colours = (_BLUE, _GREEN)
-    fig, (ax, notes) = plt.subplots(1, 2, figsize=(10.5, 5.2), gridspec_kw={"width_ratios": [3, 2]})
     x0, y0, x1, y1 = env.board
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="#fbe9c9", ec="#c08a3e", lw=1.2,
                            label="sounding board"))
@@ -240,7 +248,13 @@ def draw_arm_sounds(env, obs, path: Path, title: str = "", goal=None) -> Path:
         elif space == "tune":
             mark_goal(ax, [env.placement_of(o, s) for o, s in zip(("blue", "green"), np.reshape(g, (2, 2)))])
     _table(ax, env.reach, title or f"{env.name}: {n} primitive(s), {len(sounds)} sound(s)")
+    return n
 
+
+def _sounds_made(notes, env, obs, n: int, sounds: list) -> None:
+    """Setup2's sounds: pitch against strike time, marker size by intensity, each object's range, the tune."""
+    colours = (_BLUE, _GREEN)
+    i_lo, i_hi = env.sound_low[0, 1], env.sound_high[0, 1]
     for j, name in enumerate(("blue", "green")):
         lo, hi = env.sound_low[j, 0], env.sound_high[j, 0]
         notes.axhspan(lo, hi, color=colours[j], alpha=0.08)
@@ -269,8 +283,6 @@ def draw_arm_sounds(env, obs, path: Path, title: str = "", goal=None) -> Path:
     notes.scatter([], [], s=30, color="grey", label=f"{i_lo:.0f} dB")
     notes.scatter([], [], s=300, color="grey", label=f"{i_hi:.0f} dB")
     notes.legend(loc="lower right", fontsize=7, title="intensity", title_fontsize=7, labelspacing=1.2)
-    fig.tight_layout()
-    return save_figure(fig, path)
 
 
 def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
