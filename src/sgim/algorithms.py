@@ -1,4 +1,4 @@
-"""Algorithms as configurations of the one learner (DESIGN.md section 4).
+"""Algorithms as configurations of the one learner (docs/design.md, "The loop").
 
 An algorithm is a name, a preset of configuration keys, and the strategies
 it gives the learner.  ``make_learner(name, env, seed, overrides)`` resolves
@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from .config import PARAMETERS, ConfigError, coerce, resolve
+from .config import PARAMETERS, ConfigError, integer, resolve
 from .envs import Environment, UnknownNameError, env_class
 from .learner import Learner
 from .strategies import (ActionExploration, EmulateProcedure, MimicAction, ProcedureBabbling, RandomAction,
@@ -57,7 +57,11 @@ def teacher_rng(seed: int) -> np.random.Generator:
 
 def _teachers(c: dict, env: Environment, seed: int, kinds: tuple[str, ...]):
     declared = check_teachers(c, env.outcome_spaces)
-    return build_teachers(type(env)(**env.parameters()), declared, kinds, teacher_rng(seed))
+    teachers = build_teachers(env.clone(), declared, kinds, teacher_rng(seed))
+    if not teachers:
+        raise ConfigError(f"{env.name} has no {' or '.join(kinds)} teacher to imitate (env.default_teachers(), "
+                          "teacher.<name>.* keys): use an algorithm without teachers (sagg-riac, im-pb)")
+    return teachers
 
 
 def _random(c: dict, env: Environment, seed: int) -> list[Strategy]:
@@ -87,13 +91,14 @@ def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
 
 
 def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    autonomous = _im_pb(c, env, seed)
     social: list[Strategy] = []
     for t in _teachers(c, env, seed, ("action", "procedure")):   # what to imitate: one strategy per kind
         if "action" in t.kinds:
             social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
         if "procedure" in t.kinds:
             social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
-    return _im_pb(c, env, seed) + social
+    return autonomous + social
 
 
 def _chime_models(c: dict, env: Environment, seed: int):
@@ -133,6 +138,25 @@ ALGORITHMS: dict[str, Algorithm] = {
 }
 
 
+UNUSED: dict[str, tuple[str, ...]] = {
+    "random": ("interest.", "explore.noise", "explore.random_rate", "procedure.", "teacher.", "chime."),
+    "sagg-riac": ("procedure.", "teacher.", "chime."),
+    "sgim-acts": ("procedure.", "chime."),
+    "im-pb": ("teacher.", "chime."),
+    "sgim-pb": ("chime.",),
+    "chime": ("procedure.", "teacher."),
+}
+"""Keys (or key prefixes) an algorithm never reads: random has no goals, only IM-PB and SGIM-PB have
+procedures, only the SGIM algorithms ask teachers, only CHIME has models."""
+
+
+def unused_keys(algo_name: str, keys) -> list[str]:
+    """The keys among ``keys`` that the algorithm never reads (a ``--set`` of one is warned about, not
+    refused: a sweep may cross algorithms with one grid)."""
+    unused = UNUSED.get(algo_name, ())
+    return [k for k in keys if any(k == u or (u.endswith(".") and k.startswith(u)) for u in unused)]
+
+
 def algorithm(name: str) -> Algorithm:
     try:
         return ALGORITHMS[name]
@@ -148,9 +172,10 @@ def resolve_config(env: str | Environment, algo_name: str, overrides: dict | Non
     env_obj = env_class(env)() if isinstance(env, str) else env
     defaults = {k: p.default for k, p in PARAMETERS.items()}
     defaults.update(algo.preset)
+    table = {f"env.{k}": p for k, p in type(env_obj).parameter_table().items()}
     defaults.update({f"env.{k}": v for k, v in env_obj.parameters().items()})
     defaults.update(teacher_keys(env_obj))
-    config = resolve(defaults, dict(overrides or {}))
+    config = resolve(defaults, dict(overrides or {}), {**PARAMETERS, **table})
     total = config["interest.p_interest"] + config["interest.p_random"] + config["interest.p_poor"]
     if abs(total - 1) > 1e-9:
         raise ConfigError(f"interest.p_interest + interest.p_random + interest.p_poor must sum to 1, got {total:g}")
@@ -175,6 +200,9 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
     Overrides are dotted keys, given as a dict or as keywords with ``__`` for
     the dot (``make_learner("sagg-riac", "arm-pen-joysticks", interest__window=30)``).
     """
+    seed = integer("seed", seed, 0, 2 ** 63 - 1)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise TypeError(f"overrides must be a dict of key: value, got {overrides!r}")
     overrides = dict(overrides or {})
     overrides.update({k.replace("__", "."): v for k, v in kw_overrides.items()})
     if not isinstance(env, str) and any(k.startswith("env.") for k in overrides):
@@ -182,7 +210,7 @@ def make_learner(algo_name: str, env: Environment | str, seed: int = 0, override
     config = resolve_config(env, algo_name, overrides)
     if isinstance(env, str):
         env = make_env_from(env, config)
-    return build_learner(algo_name, env, config, coerce("seed", seed, 0))
+    return build_learner(algo_name, env, config, seed)
 
 
 def build_learner(algo_name: str, env: Environment, config: dict, seed: int) -> Learner:

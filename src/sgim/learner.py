@@ -49,7 +49,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from . import batch
-from .config import ConfigError
+from .config import ConfigError, integer
 from .envs.base import Environment
 from .hierarchy import Hierarchy
 from .interest import InterestMap, progress_sample
@@ -59,6 +59,10 @@ from .strategies import Attempt, Strategy
 
 STATE_VERSION = 2
 """The layout of a learner's state; a checkpoint of another layout is refused (:meth:`Learner._checkpoint_restore`)."""
+
+
+class StateLayoutError(ValueError):
+    """A restored learner of another state layout (the checkpoint loader reports it in one line)."""
 
 
 class TaskSet(Protocol):
@@ -165,7 +169,7 @@ class Learner:
 
     def _checkpoint_restore(self) -> None:
         if self.state_version != STATE_VERSION:   # the checkpoint loader reports it as a CheckpointError
-            raise ValueError(f"this checkpoint holds a learner of state layout {self.state_version}, this sgim "
+            raise StateLayoutError(f"this checkpoint holds a learner of state layout {self.state_version}, this sgim "
                                   f"reads layout {STATE_VERSION} (interest map per task, procedure trees): start the "
                                   "run again")
 
@@ -188,11 +192,12 @@ class Learner:
         self.learn(choice, [attempt], outcomes, changed, self.measure(choice, [attempt], outcomes, changed))  # 4-6
 
     def run(self, episodes: int, callback: Callable[["Learner"], None] | None = None) -> "Learner":
-        """Run ``episodes`` episodes; ``callback(self)`` after each one."""
+        """Run ``episodes`` episodes (an integer >= 0); ``callback(self)`` after each one."""
+        episodes = integer("episodes", episodes, 0)
         if self.batch > 1 and callback is None:
-            self._advance(int(episodes))
+            self._advance(episodes)
             return self
-        for _ in range(int(episodes)):
+        for _ in range(episodes):
             self.step()
             if callback is not None:
                 callback(self)

@@ -1,6 +1,9 @@
 """A run: environment + algorithm + parameters + seed, written to a folder.
 
-    OUT/config.toml          the fully resolved configuration: [run], [overrides] (what was --set), [parameters]
+    OUT/config.toml          the fully resolved configuration: [run] (env, env_class for an environment found
+                             by its import path, algorithm, options), [overrides] (what was --set), [parameters]
+    OUT/test_goals.npz       the test goals the run is scored on (given, shipped or generated: sgim.evaluation)
+    OUT/spaces.json          every outcome and context space's bounds (what normalised the errors)
     OUT/checkpoints/         ckpt-<episode>.npz: the whole state every checkpoint_every episodes and at the
                              end, the last two kept (see :mod:`sgim.store.checkpoint`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
@@ -33,7 +36,7 @@ from __future__ import annotations
 import sys
 import time
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -41,21 +44,40 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
-from ..config import ConfigError, to_toml
-from ..envs import env_class
-from ..evaluation import evaluate, load
+from ..algorithms import algorithm, build_learner, make_env_from, resolve_config, unused_keys
+from ..config import ConfigError, integer, to_toml
+from ..envs import Environment, env_class, env_reference
+from ..evaluation import evaluate, test_goals as goal_sets
 from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
-from ..store.checkpoint import CheckpointError, Checkpoints
-from ..files import atomic_path, write_json, write_text
+from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
+from ..store.results import is_finished, read_parquet
+from ..files import DamagedFileError, atomic_path, check_folder, make_folder, read_json_object, write_json, write_text
+from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
 TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
 """The summary.json keys that differ between a run and the same run resumed."""
 
+LIMITS = {"episodes": (1, 10 ** 8), "eval_every": (1, 10 ** 8), "checkpoint_every": (1, 10 ** 8),
+          "seed": (0, 2 ** 63 - 1)}
+"""Ranges of a run's options.  Memory grows with the episodes (about 1 kB each, benchmarks/results/scaling.md),
+and episodes.parquet's list columns have 32-bit offsets: 10^8 episodes keeps both within reach."""
 
-class RunFolderError(ValueError):
-    """The output folder cannot be used (it exists and is not empty, or belongs to another run)."""
+
+@dataclass
+class RunState:
+    """What a run carries besides its learner, saved in every checkpoint: the metrics rows so far
+    (episode, space, error, error_std, error_raw, n_primitives, procedure_share), the index of the
+    next evaluation, the last evaluation's procedure pairs, the hierarchy learned while exploring at
+    each evaluation, and the seconds spent so far."""
+
+    rows: list = field(default_factory=list)
+    next_eval: int = 0
+    pairs: dict = field(default_factory=dict)
+    learned: list = field(default_factory=list)
+    wall_s: float = 0.0
+    eval_s: float = 0.0
+    checkpoint_s: float = 0.0
 
 
 @dataclass
@@ -69,165 +91,248 @@ class RunResult:
     resumed_from: int | None = None
 
 
-def check_out(out: Path) -> None:
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunFolderError(f"output folder {out} exists and is not empty; choose another --out or --resume it "
-                             "(nothing was overwritten)")
-
-
-def validate(env: str, algo: str, episodes: int, seed: int, eval_every: int, checkpoint_every: int = 1) -> None:
-    env_class(env)
+def validate(env: str | Environment, algo: str, episodes: int, seed: int, eval_every: int,
+             checkpoint_every: int = 1) -> None:
+    """Check a run's options: known names, integers (numpy's too) in :data:`LIMITS` (TypeError or ConfigError
+    naming the option)."""
+    if not isinstance(env, Environment):
+        env_class(env)
     algorithm(algo)
-    for name, value, low in (("episodes", episodes, 1), ("eval_every", eval_every, 1), ("seed", seed, 0),
-                             ("checkpoint_every", checkpoint_every, 1)):
-        if int(value) < low:
-            raise ConfigError(f"{name} must be >= {low}, got {value}")
+    for name, value in (("episodes", episodes), ("eval_every", eval_every), ("seed", seed),
+                        ("checkpoint_every", checkpoint_every)):
+        integer(name, value, *LIMITS[name])
 
 
-def eval_points(episodes: int, every: int) -> list[int]:
-    """Episode counts at which the learner is tested: 0, every, 2 * every, ..., and the last episode."""
-    pts = list(range(0, episodes + 1, every))
-    if pts[-1] != episodes:
-        pts.append(episodes)
-    return pts
+def run_table_of(env: str | Environment, algo: str, seed: int, episodes: int, eval_every: int,
+                 checkpoint_every: int) -> dict:
+    """The ``[run]`` table of config.toml: the environment's name (and ``env_class``, what another process
+    imports to find its class, when that is not the name: ``sgim.envs.env_reference``), the algorithm and
+    the options."""
+    cls = type(env) if isinstance(env, Environment) else env_class(env)
+    table = {"env": cls.name, "algorithm": algo, "seed": int(seed), "episodes": int(episodes),
+             "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
+    reference = env_reference(cls)
+    if reference != cls.name:
+        table["env_class"] = reference
+    return table
 
 
-def is_finished(out: Path) -> bool:
-    return (Path(out) / "summary.json").is_file()
-
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("sgim")
-    except PackageNotFoundError:
-        return "unknown"
+def eval_point(i: int, episodes: int, every: int) -> int | None:
+    """The episode count of the i-th test: 0, every, 2 * every, ..., and the last episode; None past it."""
+    n = -(-episodes // every)
+    return i * every if i < n else episodes if i == n else None
 
 
 def _stderr(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
 
 
-def check_same_run(out: Path, run_table: dict, config: dict) -> None:
-    """Raise RunFolderError when the run folder ``out`` was made with another env, algorithm, seed,
-    episodes, eval_every or parameters than asked (its config.toml is the reference)."""
-    try:
-        saved = tomllib.loads((out / "config.toml").read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise RunFolderError(f"{out}/config.toml is unreadable ({e}); nothing was changed") from None
-    old_run, old_params = saved.get("run", {}), saved.get("parameters", {})
-    for key, value in run_table.items():
-        if key != "checkpoint_every" and old_run.get(key) != value:
-            raise RunFolderError(f"run folder {out} was made with {key} = {old_run.get(key)!r}, not {value!r}; "
-                                 "give the same options to resume it (nothing was changed)")
-    defaults = resolve_config(run_table["env"], run_table["algorithm"])
-    for key in dict.fromkeys([*old_params, *config]):
-        was = old_params.get(key, defaults.get(key))   # a key added since the run was made: its default then
-        if was != config.get(key):
-            raise RunFolderError(f"run folder {out} was made with {key} = {was!r}, not "
-                                 f"{config.get(key)!r}; give the same options to resume it (nothing was changed)")
-
-
-def clean_temporaries(out: Path) -> None:
-    """Remove the half-written temporary files a killed run left (``.NAME.*.tmp``, see files.atomic_path)."""
-    for folder in (out, out / "checkpoints"):
-        if folder.is_dir():
-            for p in folder.glob(".*.tmp"):
-                p.unlink(missing_ok=True)
-
-
 def read_result(out: Path, status: str = "already finished") -> RunResult:
-    import json
+    """The results of the finished run folder ``out``; RunFolderError naming a file that cannot be read."""
+    try:
+        summary = read_json_object(out / "summary.json")
+        metrics = read_parquet(out / "metrics.parquet")
+    except DamagedFileError as e:
+        raise RunFolderError(f"{e}; nothing was changed") from None
+    return RunResult(out, summary, metrics, status)
 
-    return RunResult(out, json.loads((out / "summary.json").read_text()), pq.read_table(out / "metrics.parquet"),
-                     status)
+
+def _checkpoint_check(run_table: dict, digest: str, episodes: int):
+    """``check(root, meta, path)`` for Checkpoints.latest: RunFolderError for a checkpoint of another run
+    (env, algorithm, seed or configuration), CorruptCheckpointError for one that holds no learner of a run."""
+    def check(root, meta: dict, path: Path) -> None:
+        for key in ("env", "algorithm", "seed"):
+            if key in meta and meta[key] != run_table[key]:
+                raise RunFolderError(f"checkpoint {path} belongs to another run ({key} = {meta[key]!r}, not "
+                                     f"{run_table[key]!r}); move it away (nothing was changed)")
+        if "config" in meta and meta["config"] != digest:
+            raise RunFolderError(f"checkpoint {path} belongs to another run (its configuration is not the one in "
+                                 f"{path.parent.parent / 'config.toml'}); move it away (nothing was changed)")
+        holds_a_run(root, meta, path)
+        if not isinstance(root["run"], (RunState, dict)) or root["learner"].episode > episodes:
+            raise CorruptCheckpointError(f"{path}: does not hold a learner of this run")
+    return check
 
 
-def run_experiment(env: str, algo: str, episodes: int, out: str | Path, seed: int = 0, eval_every: int = 1000,
-                   overrides: dict | None = None, progress: Callable[[int, int], None] | None = None,
-                   checkpoint_every: int = 1000, resume: bool = False,
-                   notify: Callable[[str], None] | None = None) -> RunResult:
-    """Run ``algo`` on ``env`` for ``episodes`` episodes and write the run folder ``out``.
+def _restored_state(x) -> RunState:
+    """The RunState of a checkpoint (a dict in checkpoints written before RunState existed)."""
+    if isinstance(x, RunState):
+        return x
+    t = x["timings"]
+    return RunState(x["rows"], x["next_eval"], x["pairs"], t["wall"], t["eval"], t["checkpoint"])
 
-    ``progress(done, total)`` is called after each episode (after each batch with ``learner.batch`` > 1); ``notify(message)``
-    reports a skipped corrupted checkpoint (default: a line on stderr)."""
+
+def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | Path, seed: int = 0,
+                   eval_every: int = 1000, overrides: dict | None = None,
+                   progress: Callable[[int, int], None] | None = None, checkpoint_every: int = 1000,
+                   resume: bool = False, notify: Callable[[str], None] | None = None,
+                   test_goals: dict | str | Path | None = None) -> RunResult:
+    """Run ``algo`` on ``env`` (a name, ``package.module:Class``, or an environment object, whose parameters
+    become the run's ``env.*`` keys) for ``episodes`` episodes and write the run folder ``out``.
+
+    The run is scored on ``test_goals`` ({space: (n, dim)} or a ``.npz`` file) when given, else on the
+    environment's (:func:`sgim.evaluation.goals_for`); they are written to ``OUT/test_goals.npz`` and a
+    resumed run reads them there.  ``progress(done, total)`` is called after each episode (after each batch
+    with ``learner.batch`` > 1); ``notify(message)`` reports a skipped corrupted checkpoint or a parameter the
+    algorithm does not use (default: a line on stderr).  Everything is checked before anything is written:
+    the options (TypeError, ConfigError), the environment's parameters and the test goals (ConfigError), the
+    folder (RunFolderError, OutputError).  The folder is locked for the run's life (:func:`folder_lock`)."""
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
+    if not isinstance(out, (str, Path)):
+        raise TypeError(f"out must be a path, got {out!r}")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise TypeError(f"overrides must be a dict of key: value, got {overrides!r}")
     out = Path(out)
     notify = notify or _stderr
-    config = resolve_config(env, algo, overrides)
-    run_table = {"env": env, "algorithm": algo, "seed": int(seed), "episodes": int(episodes),
-                 "eval_every": int(eval_every), "checkpoint_every": int(checkpoint_every)}
+    run_table = run_table_of(env, algo, seed, episodes, eval_every, checkpoint_every)
+    if isinstance(env, Environment):
+        overrides = _object_overrides(env, overrides)
+    reference = run_table.get("env_class", run_table["env"])
+    config = resolve_config(reference, algo, overrides)
+    for key in unused_keys(algo, overrides or {}):
+        notify(f"{key} is not used by {algo}; it is recorded in config.toml but changes nothing")
+    eval_env = make_env_from(reference, config)         # the environment's own checks, before anything is written
+    given = _given_goals(test_goals, eval_env)
+    check_folder(out)
+    if (out / "config.toml").exists() and not resume:
+        raise occupied_error(out)
+    if not (out / "config.toml").exists() and out.is_dir() and occupied(out):
+        raise (RunFolderError(f"{out} is not a run folder (no config.toml); nothing was changed") if resume
+               else occupied_error(out))
+    make_folder(out)
+    with folder_lock(out):
+        return _run_locked(reference, algo, out, config, run_table, overrides, progress, resume, notify,
+                           eval_env, given)
+
+
+def _object_overrides(env: Environment, overrides: dict | None) -> dict:
+    """The ``env.*`` keys of an environment object's parameters that differ from its class's defaults, with
+    ``overrides``; ConfigError when ``overrides`` sets ``env.*`` keys too."""
+    overrides = dict(overrides or {})
+    if any(k.startswith("env.") for k in overrides):
+        raise ConfigError("env.* parameters go to the environment when an environment object is given")
+    defaults = type(env).default_parameters()
+    overrides.update({f"env.{k}": v for k, v in env.parameters().items() if v != defaults.get(k)})
+    return overrides
+
+
+def _given_goals(goals, env: Environment) -> tuple[dict, str] | None:
+    """(goals, source) of the test goals given to a run, checked against ``env``; None when none are given."""
+    if goals is None:
+        return None
+    if isinstance(goals, (str, Path)):
+        return goal_sets.read(goals, env), "given"
+    if isinstance(goals, dict):
+        return goal_sets.check(goals, env, "test_goals"), "given"
+    raise TypeError(f"test_goals must be a dict of goal arrays or a .npz path, got {goals!r}")
+
+
+def _folder_goals(out: Path, env: Environment, given) -> tuple[dict, str]:
+    """The goals a resumed run is scored on: its folder's test_goals.npz (RunFolderError when other goals are
+    given now), or, in a folder made before runs recorded them, the environment's."""
+    path = out / goal_sets.FILE
+    if not path.exists():
+        return given or (goal_sets.goals_for(env), goal_sets.source(env))
+    try:
+        goals = goal_sets.read(path, env)
+    except ConfigError as e:
+        raise RunFolderError(f"{e}; nothing was changed") from None
+    if given is not None and goal_sets.digest(given[0]) != goal_sets.digest(goals):
+        raise RunFolderError(f"run folder {out} was scored on other test goals ({path}); give the same ones or "
+                             "none to resume it (nothing was changed)")
+    return goals, "folder"
+
+
+def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resume, notify, eval_env, given):
+    """(learner, eval_env, state, config digest, episode resumed from or None, (goals, source)) of the locked
+    folder ``out``, or a RunResult when it is finished already; a new run writes config.toml, its test goals
+    and its spaces' bounds (spaces.json)."""
     checkpoints = Checkpoints(out / "checkpoints")
-    start = None
-    if resume and (out / "config.toml").is_file():
-        check_same_run(out, run_table, config)
+    if (out / "config.toml").exists():
+        if not resume:
+            raise occupied_error(out)
+        saved = check_same_run(out, run_table, config)
+        goals = _folder_goals(out, eval_env, given)
         if is_finished(out):
             return read_result(out)
         clean_temporaries(out)
-        start = checkpoints.latest(notify)
-        if start is None and checkpoints.files():
+        digest = config_digest(saved)
+        start = checkpoints.latest(notify, _checkpoint_check(run_table, digest, run_table["episodes"]))
+        if start is not None:
+            root = start[0]
+            return (root["learner"], root["eval_env"], _restored_state(root["run"]), digest, root["learner"].episode,
+                    goals)
+        if checkpoints.files():
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
-    elif resume and out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunFolderError(f"{out} is not a run folder (no config.toml); nothing was changed")
-    else:
-        check_out(out)
+    elif occupied(out):
+        raise occupied_error(out)
+    learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
+    goals = given or (goal_sets.goals_for(eval_env), goal_sets.source(eval_env))
+    clean_temporaries(out)
+    set_keys = {k: config[k] for k in (overrides or {})}
+    text = to_toml({"run": run_table, "overrides": set_keys, "parameters": config})
+    write_text(out / "config.toml", text)
+    goal_sets.save(out / goal_sets.FILE, goals[0])
+    write_json(out / "spaces.json", spaces_record(eval_env))
+    return learner, eval_env, RunState(), config_digest(tomllib.loads(text)), None, goals
 
-    if start is not None:
-        root, _, _ = start
-        learner, eval_env, state = root["learner"], root["eval_env"], root["run"]
-        if not isinstance(learner, Learner) or not 0 < learner.episode <= episodes:
-            raise CheckpointError(f"{start[2]} does not hold a learner of this run")
-    else:
-        learner = build_learner(algo, make_env_from(env, config), config, seed)
-        eval_env = make_env_from(env, config)
-        state = {"rows": [], "next_eval": 0, "pairs": {}, "timings": {"wall": 0.0, "eval": 0.0, "checkpoint": 0.0}}
-        out.mkdir(parents=True, exist_ok=True)
-        given = {k: config[k] for k in (overrides or {})}
-        write_text(out / "config.toml", to_toml({"run": run_table, "overrides": given, "parameters": config}))
-    resumed_from = learner.episode if start is not None else None
 
-    goals = load(env)
-    points = eval_points(episodes, eval_every)
-    timings = state["timings"]
-    meta = {"env": env, "algorithm": algo, "seed": int(seed), "sgim": _version()}
+def spaces_record(env: Environment) -> dict:
+    """Every outcome and context space's bounds and meaning (spaces.json: what normalised the run's errors,
+    e.g. bounds an environment measured)."""
+    def one(s):
+        return {"low": s.low.tolist(), "high": s.high.tolist(), "description": s.description}
+
+    return {"outcome_spaces": {k: one(s) for k, s in env.outcome_spaces.items()},
+            "context_spaces": {k: one(s) for k, s in env.context_spaces.items()}}
+
+
+def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify,
+                eval_env, given) -> RunResult:
+    started = _start(env, algo, out, config, run_table, overrides, resume, notify, eval_env, given)
+    if isinstance(started, RunResult):
+        return started
+    learner, eval_env, state, digest, resumed_from, (goals, source) = started
+    episodes, eval_every, checkpoint_every = run_table["episodes"], run_table["eval_every"], run_table["checkpoint_every"]
+    checkpoints = Checkpoints(out / "checkpoints")
+    meta = {"env": run_table["env"], "algorithm": algo, "seed": run_table["seed"], "config": digest}
     t0 = time.perf_counter()
-    wall0 = timings["wall"]
+    wall0 = state.wall_s
     while True:
-        if state["next_eval"] < len(points) and learner.episode == points[state["next_eval"]]:
+        if learner.episode == eval_point(state.next_eval, episodes, eval_every):
             te = time.perf_counter()
             scores = evaluate(learner, goals, eval_env)
             for space, s in scores.items():
-                state["rows"].append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
-                                      s.procedure_share])
-            state["pairs"] = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
-            state.setdefault("learned", []).append({"episode": learner.episode,
-                                                    "hierarchy": learner.hierarchy.table(learner.tasks)})
-            state["next_eval"] += 1
-            timings["eval"] += time.perf_counter() - te
+                state.rows.append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
+                                   s.procedure_share])
+            state.pairs = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
+            state.learned.append({"episode": learner.episode, "hierarchy": learner.hierarchy.table(learner.tasks)})
+            state.next_eval += 1
+            state.eval_s += time.perf_counter() - te
         done = learner.episode == episodes
         if learner.episode != resumed_from and (done or (learner.episode > 0 and learner.episode % checkpoint_every == 0)):
             tc = time.perf_counter()
-            timings["wall"] = wall0 + (tc - t0)
+            state.wall_s = wall0 + (tc - t0)
             checkpoints.write(learner.episode, {"learner": learner, "eval_env": eval_env, "run": state}, meta)
-            timings["checkpoint"] += time.perf_counter() - tc
+            state.checkpoint_s += time.perf_counter() - tc
         if done:
             break
+        test = eval_point(state.next_eval, episodes, eval_every)
         stop = min(episodes, (learner.episode // checkpoint_every + 1) * checkpoint_every,
-                   points[state["next_eval"]] if state["next_eval"] < len(points) else episodes)
+                   test if test is not None else episodes)
         learner.run(min(stop - learner.episode, learner.batch))   # one episode, or up to a batch (learner.batch)
         if progress is not None:
             progress(learner.episode, episodes)
-    timings["wall"] = wall0 + (time.perf_counter() - t0)
-    result = _write_results(out, learner, state, run_table)
+    state.wall_s = wall0 + (time.perf_counter() - t0)
+    result = _write_results(out, learner, state, run_table, goals)
     result.status = "resumed" if resumed_from is not None else "finished"
     result.resumed_from = resumed_from
     return result
 
 
-def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) -> RunResult:
+def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict, goals: dict) -> RunResult:
     """episodes.parquet, metrics.parquet, the run's figures, then summary.json (the end marker)."""
-    rows = state["rows"]
+    rows = state.rows
     metrics = pa.table({
         "episode": pa.array([r[0] for r in rows], pa.int64()),
         "space": pa.array([r[1] for r in rows], pa.string()),
@@ -241,29 +346,29 @@ def _write_results(out: Path, learner: Learner, state: dict, run_table: dict) ->
     write_parquet(out / "metrics.parquet", metrics)
     episodes = run_table["episodes"]
     last = [r for r in rows if r[0] == episodes]
-    t = state["timings"]
-    train = t["wall"] - t["eval"] - t["checkpoint"]
+    train = state.wall_s - state.eval_s - state.checkpoint_s
     summary = {
         **{k: v for k, v in run_table.items() if k != "checkpoint_every"},
-        "wall_time_s": round(t["wall"], 3),
+        "wall_time_s": round(state.wall_s, 3),
         "train_time_s": round(train, 3),
-        "eval_time_s": round(t["eval"], 3),
-        "checkpoint_time_s": round(t["checkpoint"], 3),
+        "eval_time_s": round(state.eval_s, 3),
+        "checkpoint_time_s": round(state.checkpoint_s, 3),
         "episodes_per_s": round(episodes / train, 1) if train > 0 else None,
         "final_error": {r[1]: r[2] for r in last},
         "final_error_raw": {r[1]: r[4] for r in last},
         "test_sequence_length": {r[1]: r[5] for r in last},
         "test_procedure_share": {r[1]: r[6] for r in last},
         "strategy_share": strategy_share(learner.memory),
+        "test_goals": {"digest": goal_sets.digest(goals), "goals": {k: len(v) for k, v in goals.items()}},
     }
     if learner.memory.teacher_names:
         summary["teacher_share"] = teacher_share(learner.memory)
         summary["demonstrations_requested"] = int((learner.memory.teacher[: learner.memory.n] >= 0).sum())
     uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
     if uses_procedures:
-        summary["hierarchy"] = state["pairs"]                          # test phase (sgim.hierarchy)
+        summary["hierarchy"] = state.pairs                                     # test phase (sgim.hierarchy)
         summary["hierarchy_learned"] = learner.hierarchy.table(learner.tasks)   # learned while exploring
-        summary["hierarchy_learned_during_run"] = state.get("learned", [])
+        summary["hierarchy_learned_during_run"] = state.learned
     if getattr(learner, "models", None) is not None:   # a dynamic task set (CHIME): every model event, the final models
         summary["discovered_models"] = learner.models.summary()
         summary["active_models"] = learner.models.active_models()

@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 import pyarrow.parquet as pq
 
-from ..files import atomic_path, write_text
+from ..files import atomic_path, check_folder, make_folder, write_text
 from ..store.results import RunInfo, aggregate, find_runs, format_table
 from . import episodes, figures
 
@@ -139,8 +139,9 @@ def _hierarchies(runs: list[RunInfo], min_share: float = 0.1) -> dict[str, dict[
 def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[[str], None]) -> list[tuple]:
     """(label, seed, space, png path, caption) for each rendered test solution."""
     from ..competence import normalised_distance
-    from ..evaluation import load
-    from ..store.checkpoint import CheckpointError, Checkpoints
+    from ..config import ConfigError
+    from ..evaluation import test_goals
+    from ..store.checkpoint import CheckpointError, Checkpoints, holds_a_run
 
     shots = []
     first: dict[str, RunInfo] = {}
@@ -149,7 +150,7 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
     for label in sorted(first):
         run = first[label]
         try:
-            found = Checkpoints(run.path / "checkpoints").latest(notify)
+            found = Checkpoints(run.path / "checkpoints").latest(notify, holds_a_run)
         except CheckpointError as e:
             notify(f"{run.rel}: {e}")
             continue
@@ -159,7 +160,12 @@ def _snapshots(runs: list[RunInfo], out: Path, per_space: int, notify: Callable[
         learner = found[0]["learner"]
         env = learner.env
         state = env.get_state()      # every shot starts from the learner's world (it persists in mobile-push)
-        goals = load(run.env)
+        try:                         # the goals the run was scored on (its folder's; older folders: the env's)
+            saved = run.path / test_goals.FILE
+            goals = test_goals.read(saved, env) if saved.exists() else test_goals.goals_for(env)
+        except ConfigError as e:
+            notify(f"{run.rel}: {e}; no test solutions shown")
+            continue
         for space, g in goals.items():
             picks = np.unique(np.linspace(0, len(g) - 1, per_space).round().astype(int))
             for j, goal in zip(picks, learner.exploit(space, g[picks])):
@@ -198,11 +204,11 @@ def build_report(root: str | Path, out: str | Path | None = None, goals_per_spac
                  notify: Callable[[str], None] = print) -> Report:
     """Write ``out`` (default ROOT/report)/index.html and its PNGs; see the module docstring."""
     root = Path(root)
-    out = Path(out) if out is not None else root / "report"
-    runs, unfinished = find_runs(root)
+    out = check_folder(Path(out) if out is not None else root / "report")
+    runs, unfinished = find_runs(root, notify)
     if not runs:
         raise FileNotFoundError(f"no finished run folder under {root}")
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     labels = sorted({r.label for r in runs})
     colour = figures.colours(labels)
     report = Report(out / "index.html")
