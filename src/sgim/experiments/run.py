@@ -382,10 +382,10 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
     if learner.memory.teacher_names:
         teacher_shares(learner.memory, out / "teachers.png", title=title)
     if uses_procedures:
-        graphs = {"learned while exploring (P(best decomposition))": hierarchy_edges(summary["hierarchy_learned"], 0.1),
-                  "test phase (share of test goals)": hierarchy_edges(summary["hierarchy"], 0.1)}
+        graphs = {"learned while exploring: P(best decomposition) >= 0.25": hierarchy_edges(summary["hierarchy_learned"], 0.25),
+                  "test phase: share of the test goals >= 0.1": hierarchy_edges(summary["hierarchy"], 0.1)}
         hierarchy(graphs, {k: c for k, c in zip(graphs, ("#1f77b4", "#d62728"))}, out / "hierarchy.png",
-                  f"{title}: learned hierarchy H, task -> the spaces of its procedures (pairs of share >= 0.1)")
+                  f"{title}: hierarchy H, task -> the spaces of its procedures")
     if getattr(learner, "models", None) is not None:
         from ..report.chime import hierarchy_figure, timeline_figure
 
