@@ -86,7 +86,7 @@ def algos() -> None:
         typer.echo(f"{name:12s} {a.description}")
 
 
-_TEACHER_KEYS = {"spaces": "outcome spaces this teacher demonstrates", "kind": "action or procedure: what it demonstrates",
+_TEACHER_KEYS = {"spaces": "outcome spaces this teacher demonstrates", "kinds": "what it can answer with: [action] or [action, procedure]",
                  "demos": "demonstrations it holds per space (>= 1)", "cost": "cost of asking it (autonomous exploration: 1; > 0)"}
 
 

@@ -200,14 +200,14 @@ class ArmPenJoysticks(Environment):
         return super().demonstrate_procedure(space, rng)
 
     def default_teachers(self) -> dict[str, dict]:
-        """Action teachers for the simple tasks, procedure teachers for drawing and character (5x the cost of
-        autonomous exploration, 200 demonstrations per space)."""
+        """Action teachers for the simple tasks; teachers of actions or procedures for drawing and character
+        (5x the cost of autonomous exploration, 200 demonstrations per space)."""
         return {
-            "hand_teacher": teacher(["hand"], "action"),
-            "pen_teacher": teacher(["pen"], "action"),
-            "joystick_teacher": teacher(["joystick1", "joystick2"], "action"),
-            "drawing_teacher": teacher(["drawing"], "procedure"),
-            "character_teacher": teacher(["character"], "procedure"),
+            "hand_teacher": teacher(["hand"], ["action"]),
+            "pen_teacher": teacher(["pen"], ["action"]),
+            "joystick_teacher": teacher(["joystick1", "joystick2"], ["action"]),
+            "drawing_teacher": teacher(["drawing"], ["action", "procedure"]),
+            "character_teacher": teacher(["character"], ["action", "procedure"]),
         }
 
     # ---------------------------------------------------------------- internals

@@ -288,13 +288,13 @@ class ArmSounds(Environment):
         return super().demonstrate_procedure(space, rng)
 
     def default_teachers(self) -> dict[str, dict]:
-        """Action teachers for hand and objects, procedure teachers for the sounds and the tune (cost 5,
-        200 demonstrations per space)."""
+        """Action teachers for hand and objects; teachers of actions or procedures for the sounds and the tune
+        (cost 5, 200 demonstrations per space)."""
         return {
-            "hand_teacher": teacher(["hand"], "action"),
-            "object_teacher": teacher(list(OBJECTS), "action"),
-            "sound_teacher": teacher(["blue_sound", "green_sound"], "procedure"),
-            "tune_teacher": teacher(["tune"], "procedure"),
+            "hand_teacher": teacher(["hand"], ["action"]),
+            "object_teacher": teacher(list(OBJECTS), ["action"]),
+            "sound_teacher": teacher(["blue_sound", "green_sound"], ["action", "procedure"]),
+            "tune_teacher": teacher(["tune"], ["action", "procedure"]),
         }
 
     # ---------------------------------------------------------------- internals

@@ -92,9 +92,10 @@ class EnvParam:
     rule: tuple[Callable[[Any], bool], str] | None = None
 
 
-def teacher(spaces: list[str], kind: str, demos: int = TEACHER_DEMOS, cost: float = TEACHER_COST) -> dict:
-    """A teacher declaration for ``default_teachers`` (see :mod:`sgim.teachers`)."""
-    return {"spaces": list(spaces), "kind": kind, "demos": int(demos), "cost": float(cost)}
+def teacher(spaces: list[str], kinds: list[str], demos: int = TEACHER_DEMOS, cost: float = TEACHER_COST) -> dict:
+    """A teacher declaration for ``default_teachers`` (see :mod:`sgim.teachers`): what it answers with,
+    ``["action"]``, or ``["action", "procedure"]`` where ``demonstrate_procedure`` decomposes its spaces."""
+    return {"spaces": list(spaces), "kinds": list(kinds), "demos": int(demos), "cost": float(cost)}
 
 
 class Environment(ABC):

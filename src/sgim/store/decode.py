@@ -10,6 +10,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..learner import StateLayoutError
 from .tree import (_BITGENS, _RESERVED, MAX_DEPTH, CheckpointError, CorruptCheckpointError, _hook_named, _lookup,
                    _transient)
 
@@ -214,7 +215,11 @@ class _Decoder:
         for name, val in attrs.items():
             if not name.isidentifier():
                 raise _bad("$obj", node)
-            object.__setattr__(obj, name, self.dec(val))
+            try:
+                object.__setattr__(obj, name, self.dec(val))
+            except AttributeError:
+                raise CheckpointError(f"cannot restore {v}: it has no attribute {name!r} in this sgim (a checkpoint "
+                                      "of an older layout); start the run again") from None
         if callable(getattr(cls, "_checkpoint_restore", None)):
             self.restore.append(obj)
         return obj
@@ -309,6 +314,8 @@ def decode(tree, arrays) -> Any:
             obj._checkpoint_restore()
     except CheckpointError:
         raise
+    except StateLayoutError as e:   # a learner of another state layout: refused, in its own words
+        raise CheckpointError(str(e)) from None
     except RESTORE_ERRORS as e:
         raise CorruptCheckpointError(f"the restored objects do not fit together ({type(e).__name__}: "
                                      f"{str(e)[:80]})") from None
