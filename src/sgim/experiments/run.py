@@ -40,9 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..algorithms import algorithm, build_learner, make_env_from, resolve_config, unused_keys
 from ..config import ConfigError, integer, to_toml
@@ -52,7 +50,8 @@ from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
 from ..store.results import is_finished, read_parquet
-from ..files import DamagedFileError, atomic_path, check_folder, make_folder, read_json_object, write_json, write_text
+from ..store.tables import episodes_table, metrics_table, write_parquet
+from ..files import DamagedFileError, check_folder, make_folder, read_json_object, write_json, write_text
 from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
 TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
@@ -149,17 +148,9 @@ def _checkpoint_check(run_table: dict, digest: str, episodes: int):
             raise RunFolderError(f"checkpoint {path} belongs to another run (its configuration is not the one in "
                                  f"{path.parent.parent / 'config.toml'}); move it away (nothing was changed)")
         holds_a_run(root, meta, path)
-        if not isinstance(root["run"], (RunState, dict)) or root["learner"].episode > episodes:
+        if not isinstance(root["run"], RunState) or root["learner"].episode > episodes:
             raise CorruptCheckpointError(f"{path}: does not hold a learner of this run")
     return check
-
-
-def _restored_state(x) -> RunState:
-    """The RunState of a checkpoint (a dict in checkpoints written before RunState existed)."""
-    if isinstance(x, RunState):
-        return x
-    t = x["timings"]
-    return RunState(x["rows"], x["next_eval"], x["pairs"], t["wall"], t["eval"], t["checkpoint"])
 
 
 def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | Path, seed: int = 0,
@@ -260,7 +251,7 @@ def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resum
         start = checkpoints.latest(notify, _checkpoint_check(run_table, digest, run_table["episodes"]))
         if start is not None:
             root = start[0]
-            return (root["learner"], root["eval_env"], _restored_state(root["run"]), digest, root["learner"].episode,
+            return (root["learner"], root["eval_env"], root["run"], digest, root["learner"].episode,
                     goals)
         if checkpoints.files():
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
@@ -332,21 +323,22 @@ def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, 
 
 def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict, goals: dict) -> RunResult:
     """episodes.parquet, metrics.parquet, the run's figures, then summary.json (the end marker)."""
-    rows = state.rows
-    metrics = pa.table({
-        "episode": pa.array([r[0] for r in rows], pa.int64()),
-        "space": pa.array([r[1] for r in rows], pa.string()),
-        "error": pa.array([r[2] for r in rows], pa.float64()),
-        "error_std": pa.array([r[3] for r in rows], pa.float64()),
-        "error_raw": pa.array([r[4] for r in rows], pa.float64()),
-        "n_primitives": pa.array([r[5] for r in rows], pa.float64()),
-        "procedure_share": pa.array([r[6] for r in rows], pa.float64()),
-    })
+    metrics = metrics_table(state.rows)
     write_parquet(out / "episodes.parquet", episodes_table(learner))
     write_parquet(out / "metrics.parquet", metrics)
+    summary = _summary(learner, state, run_table, goals)
+    _figures(out, learner, summary, metrics, run_table)
+    write_json(out / "summary.json", summary)
+    return RunResult(out, summary, metrics)
+
+
+def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) -> dict:
+    """summary.json: the run, its timings, the final test (errors, sequence lengths, procedure shares), what the
+    learner chose, the test goals' digest, and the hierarchy or the discovered models where there are."""
     episodes = run_table["episodes"]
-    last = [r for r in rows if r[0] == episodes]
+    last = [r for r in state.rows if r[0] == episodes]
     train = state.wall_s - state.eval_s - state.checkpoint_s
+    memory = learner.memory
     summary = {
         **{k: v for k, v in run_table.items() if k != "checkpoint_every"},
         "wall_time_s": round(state.wall_s, 3),
@@ -358,20 +350,28 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
         "final_error_raw": {r[1]: r[4] for r in last},
         "test_sequence_length": {r[1]: r[5] for r in last},
         "test_procedure_share": {r[1]: r[6] for r in last},
-        "strategy_share": strategy_share(learner.memory),
+        "strategy_share": strategy_share(memory),
         "test_goals": {"digest": goal_sets.digest(goals), "goals": {k: len(v) for k, v in goals.items()}},
     }
-    if learner.memory.teacher_names:
-        summary["teacher_share"] = teacher_share(learner.memory)
-        summary["demonstrations_requested"] = int((learner.memory.teacher[: learner.memory.n] >= 0).sum())
-    uses_procedures = bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
-    if uses_procedures:
+    if memory.teacher_names:
+        summary["teacher_share"] = teacher_share(memory)
+        summary["demonstrations_requested"] = int((memory.teacher[: memory.n] >= 0).sum())
+    if _uses_procedures(learner):
         summary["hierarchy"] = state.pairs                                     # test phase (sgim.hierarchy)
         summary["hierarchy_learned"] = learner.hierarchy.table(learner.tasks)   # learned while exploring
         summary["hierarchy_learned_during_run"] = state.learned
     if getattr(learner, "models", None) is not None:   # a dynamic task set (CHIME): every model event, the final models
         summary["discovered_models"] = learner.models.summary()
         summary["active_models"] = learner.models.active_models()
+    return summary
+
+
+def _uses_procedures(learner: Learner) -> bool:
+    return bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
+
+
+def _figures(out: Path, learner: Learner, summary: dict, metrics: pa.Table, run_table: dict) -> None:
+    """The run's PNGs: learning curves, strategy (and teacher) shares, the hierarchy, CHIME's models."""
     from ..report.figures import hierarchy, hierarchy_edges
     from ..report.plots import learning_curves, strategy_shares, teacher_shares
 
@@ -381,7 +381,7 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
     strategy_shares(learner.memory, out / "strategies.png", title=title)
     if learner.memory.teacher_names:
         teacher_shares(learner.memory, out / "teachers.png", title=title)
-    if uses_procedures:
+    if _uses_procedures(learner):
         graphs = {"learned while exploring: P(best decomposition) >= 0.25": hierarchy_edges(summary["hierarchy_learned"], 0.25),
                   "test phase: share of the test goals >= 0.1": hierarchy_edges(summary["hierarchy"], 0.1)}
         hierarchy(graphs, {k: c for k, c in zip(graphs, ("#1f77b4", "#d62728"))}, out / "hierarchy.png",
@@ -391,68 +391,3 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
 
         hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title=title)
         timeline_figure(learner.models, run_table["episodes"], out / "chime_timeline.png", title=title)
-    write_json(out / "summary.json", summary)
-    return RunResult(out, summary, metrics)
-
-
-def write_parquet(path: Path, table: pa.Table) -> None:
-    with atomic_path(path) as tmp:
-        pq.write_table(table, tmp)
-
-
-def _ragged(values: np.ndarray, dims: np.ndarray, valid: np.ndarray) -> pa.Array:
-    """A list<float64> column from NaN-padded rows cut to ``dims``; null where not ``valid``."""
-    lengths = np.where(valid, dims, 0)
-    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
-    mask = np.arange(values.shape[1])[None, :] < lengths[:, None]
-    flat = pa.array(values[mask], pa.float64())
-    return pa.ListArray.from_arrays(pa.array(offsets), flat, mask=pa.array(~valid))
-
-
-def episodes_table(learner: Learner) -> pa.Table:
-    """The episode log of ``learner`` (see the module docstring for the columns)."""
-    m = learner.memory
-    n = m.n
-    names = m.names
-    task = m.task[:n].astype(np.int64)
-    has_task = task >= 0
-    dims = np.array([m.spaces[k].dim for k in names])[np.maximum(task, 0)]
-    reached = np.full((n, m.goal_dim), np.nan)
-    for j, k in enumerate(names):
-        rows = task == j
-        reached[rows, : m.spaces[k].dim] = m.outcomes[k][:n][rows]
-    strategy = pa.DictionaryArray.from_arrays(pa.array(m.strategy[:n].astype(np.int32)), pa.array(m.strategy_names))
-    task_col = pa.DictionaryArray.from_arrays(pa.array(np.where(has_task, task, 0).astype(np.int32), mask=~has_task),
-                                              pa.array(names))
-    teacher = m.teacher[:n].astype(np.int32)
-    teacher_col = pa.DictionaryArray.from_arrays(pa.array(np.maximum(teacher, 0), mask=teacher < 0),
-                                                 pa.array(m.teacher_names or [""], pa.string()))
-    comp = m.competence[:n]
-    codes = m.procedure_spaces[:n]
-    has_proc = codes[:, 0] >= 0
-    return pa.table({
-        "episode": pa.array(np.arange(n), pa.int64()),
-        "strategy": strategy.cast(pa.string()),
-        "teacher": teacher_col.cast(pa.string()),
-        "task": task_col.cast(pa.string()),
-        "goal": _ragged(m.goal[:n], dims, has_task),
-        "reached": _ragged(reached, dims, has_task & ~np.isnan(reached).all(axis=1)),
-        "n_primitives": pa.array(m.n_primitives[:n], pa.int16()),
-        "competence": pa.array(comp, pa.float64(), mask=np.isnan(comp)),
-        **procedure_columns(m, codes, has_proc),
-    })
-
-
-def procedure_columns(m, codes: np.ndarray, has_proc: np.ndarray) -> dict[str, pa.Array]:
-    """``procedure``: list<string> of subgoal spaces; ``subgoals``: list<list<float64>>; null without a procedure."""
-    n, L = codes.shape
-    valid = codes >= 0
-    counts = valid.sum(axis=1)
-    offsets = pa.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32))
-    names = pa.array(np.asarray(m.names, dtype=object)[codes[valid]].tolist(), pa.string())
-    dims = np.array([m.spaces[k].dim for k in m.names])[codes[valid]]
-    goals = m.procedure_goals[:n][valid]
-    inner = _ragged(goals, dims, np.ones(len(dims), dtype=bool))
-    mask = pa.array(~has_proc)
-    return {"procedure": pa.ListArray.from_arrays(offsets, names, mask=mask),
-            "subgoals": pa.ListArray.from_arrays(offsets, inner, mask=mask)}
