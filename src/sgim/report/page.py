@@ -200,6 +200,24 @@ def _img(path: Path, fid: str, caption: str) -> str:
             f"<figcaption>{html.escape(caption)} <a href=\"{path.name}\">{path.name}</a></figcaption></figure>")
 
 
+class _Page:
+    """The report being written: its parts (HTML), figures and skipped sections, its folder and colours."""
+
+    def __init__(self, report: Report, out: Path, colour: dict) -> None:
+        self.report, self.out, self.colour, self.parts = report, out, colour, []
+
+    def html(self, text: str) -> None:
+        self.parts.append(text)
+
+    def add(self, fid: str, path: Path, caption: str) -> None:
+        self.report.figures.append(fid)
+        self.parts.append(_img(path, fid, caption))
+
+    def skip(self, fid: str, reason: str) -> None:
+        self.report.skipped[fid] = reason
+        self.parts.append(f'<p class="skip" id="{fid}">{html.escape(reason)}</p>')
+
+
 def build_report(root: str | Path, out: str | Path | None = None, goals_per_space: int = 2,
                  notify: Callable[[str], None] = print) -> Report:
     """Write ``out`` (default ROOT/report)/index.html and its PNGs; see the module docstring."""
@@ -210,102 +228,108 @@ def build_report(root: str | Path, out: str | Path | None = None, goals_per_spac
         raise FileNotFoundError(f"no finished run folder under {root}")
     make_folder(out)
     labels = sorted({r.label for r in runs})
-    colour = figures.colours(labels)
-    report = Report(out / "index.html")
-    parts = [f"<h1>sgim report</h1><p>{len(runs)} finished runs under <code>{html.escape(str(root))}</code>"
-             + (f", {len(unfinished)} unfinished left out" if unfinished else "") + ". Algorithms: "
-             + ", ".join(f'<b style="color:{colour[l]}">{html.escape(l)}</b>' for l in labels) + ".</p>",
-             "<h2>Final test error</h2><pre>" + html.escape(format_table(aggregate(runs))) + "</pre>"]
-
-    def add(fid: str, path: Path, caption: str) -> None:
-        report.figures.append(fid)
-        parts.append(_img(path, fid, caption))
-
-    def skip(fid: str, reason: str) -> None:
-        report.skipped[fid] = reason
-        parts.append(f'<p class="skip" id="{fid}">{html.escape(reason)}</p>')
-
+    page = _Page(Report(out / "index.html"), out, figures.colours(labels))
+    page.html(f"<h1>sgim report</h1><p>{len(runs)} finished runs under <code>{html.escape(str(root))}</code>"
+              + (f", {len(unfinished)} unfinished left out" if unfinished else "") + ". Algorithms: "
+              + ", ".join(f'<b style="color:{page.colour[l]}">{html.escape(l)}</b>' for l in labels) + ".</p>")
+    page.html("<h2>Final test error</h2><pre>" + html.escape(format_table(aggregate(runs))) + "</pre>")
     for env in dict.fromkeys(r.env for r in runs):
         mine = [r for r in runs if r.env == env]
-        e = _slug(env)
-        parts.append(f"<h2>{html.escape(env)}</h2>")
-        parts.append("<h3>Learning curves</h3>")
-        p = figures.curves(_mean_curves(mine), colour, out / f"learning-curves-{e}.png",
-                           f"test error per outcome space on {env}")
-        add(f"fig-curves-{e}", p, "Test error per outcome space against episodes: mean over seeds +- sem.")
+        page.html(f"<h2>{html.escape(env)}</h2>")
+        _curves_and_choices(page, env, mine)
+        _lengths_and_hierarchy(page, env, mine)
+        _discovered_models(page, env, mine)
+        _solutions(page, env, mine, goals_per_space, notify)
+    text = ("<!doctype html><html><head><meta charset=\"utf-8\"><title>sgim report</title>"
+            f"<style>{_CSS}</style></head><body>" + "\n".join(page.parts) + "</body></html>\n")
+    write_text(page.report.index, text)
+    return page.report
 
-        parts.append("<h3>Strategy choice per task over time</h3>")
-        order = _space_order(mine)
-        shares, names = _choices(mine, "strategy", "?", order=order)
-        p = figures.choice_over_time(shares, names, colour, out / f"strategy-choice-{e}.png",
-                                     f"share of each strategy among the episodes of each task, {WINDOWS} windows, "
-                                     "seeds pooled", "strategy")
-        add(f"fig-strategy-{e}", p, "Strategy chosen per task over time (rows: algorithms, columns: tasks).")
-        parts.append("<h3>Task choice over time</h3>")
-        shares, names = _choices(mine, "task", NO_TASK, by_task=False, order=order)
-        p = figures.choice_over_time(shares, names, colour, out / f"task-choice-{e}.png",
-                                     f"share of the episodes spent on each task, {WINDOWS} windows, seeds pooled",
-                                     "task")
-        add(f"fig-task-{e}", p, "Task chosen over time: the learner's curriculum.")
 
-        parts.append("<h3>Teacher choice per task over time</h3>")
-        shares, names = _choices(mine, "teacher", OWN, order=order)
-        if names == [OWN]:
-            skip(f"fig-teacher-{e}", "No episode asked a teacher in these runs (the teacher column is empty).")
-        else:
-            p = figures.choice_over_time(shares, names, colour, out / f"teacher-choice-{e}.png",
-                                         "share of each teacher among the episodes of each task", "teacher")
-            add(f"fig-teacher-{e}", p, "Teacher asked per task over time.")
+def _curves_and_choices(page: _Page, env: str, mine: list[RunInfo]) -> None:
+    """Learning curves; strategy, task and teacher choice over time."""
+    e, out, colour = _slug(env), page.out, page.colour
+    page.html("<h3>Learning curves</h3>")
+    p = figures.curves(_mean_curves(mine), colour, out / f"learning-curves-{e}.png", f"test error per outcome space on {env}")
+    page.add(f"fig-curves-{e}", p, "Test error per outcome space against episodes: mean over seeds +- sem.")
+    page.html("<h3>Strategy choice per task over time</h3>")
+    order = _space_order(mine)
+    shares, names = _choices(mine, "strategy", "?", order=order)
+    p = figures.choice_over_time(shares, names, colour, out / f"strategy-choice-{e}.png",
+                                 f"share of each strategy among the episodes of each task, {WINDOWS} windows, "
+                                 "seeds pooled", "strategy")
+    page.add(f"fig-strategy-{e}", p, "Strategy chosen per task over time (rows: algorithms, columns: tasks).")
+    page.html("<h3>Task choice over time</h3>")
+    shares, names = _choices(mine, "task", NO_TASK, by_task=False, order=order)
+    p = figures.choice_over_time(shares, names, colour, out / f"task-choice-{e}.png",
+                                 f"share of the episodes spent on each task, {WINDOWS} windows, seeds pooled", "task")
+    page.add(f"fig-task-{e}", p, "Task chosen over time: the learner's curriculum.")
+    page.html("<h3>Teacher choice per task over time</h3>")
+    shares, names = _choices(mine, "teacher", OWN, order=order)
+    if names == [OWN]:
+        page.skip(f"fig-teacher-{e}", "No episode asked a teacher in these runs (the teacher column is empty).")
+    else:
+        p = figures.choice_over_time(shares, names, colour, out / f"teacher-choice-{e}.png",
+                                     "share of each teacher among the episodes of each task", "teacher")
+        page.add(f"fig-teacher-{e}", p, "Teacher asked per task over time.")
 
-        parts.append("<h3>Test sequence length per task</h3>")
-        lengths = _sequence_lengths(mine)
-        if lengths:
-            p = figures.bars(lengths, colour, out / f"sequence-length-{e}.png",
-                             "length of the compound actions used on the test goals at the end (mean +- sem)",
-                             "primitives per test solution")
-            add(f"fig-seqlen-{e}", p, "Number of primitives the learner uses per task at the final test.")
-        else:
-            skip(f"fig-seqlen-{e}", "No run records test_sequence_length in summary.json.")
 
-        parts.append("<h3>Learned hierarchy</h3>")
-        graphs = _hierarchies(mine)
-        if graphs:
-            p = figures.hierarchy(graphs, colour, out / f"hierarchy-{e}.png",
-                                  "task -> spaces its procedures use; label and width: share of its procedures "
-                                  "(mean over seeds)")
-            add(f"fig-hierarchy-{e}", p, "The hierarchy learned: which spaces each task's procedures use.")
-        else:
-            skip(f"fig-hierarchy-{e}", "No run records a hierarchy in summary.json (no procedures in these algorithms).")
+def _lengths_and_hierarchy(page: _Page, env: str, mine: list[RunInfo]) -> None:
+    """Test sequence length per task; the learned hierarchy."""
+    e, out, colour = _slug(env), page.out, page.colour
+    page.html("<h3>Test sequence length per task</h3>")
+    lengths = _sequence_lengths(mine)
+    if lengths:
+        p = figures.bars(lengths, colour, out / f"sequence-length-{e}.png",
+                         "length of the compound actions used on the test goals at the end (mean +- sem)",
+                         "primitives per test solution")
+        page.add(f"fig-seqlen-{e}", p, "Number of primitives the learner uses per task at the final test.")
+    else:
+        page.skip(f"fig-seqlen-{e}", "No run records test_sequence_length in summary.json.")
+    page.html("<h3>Learned hierarchy</h3>")
+    graphs = _hierarchies(mine)
+    if graphs:
+        p = figures.hierarchy(graphs, colour, out / f"hierarchy-{e}.png",
+                              "task -> spaces its procedures use; label and width: share of its procedures "
+                              "(mean over seeds)")
+        page.add(f"fig-hierarchy-{e}", p, "The hierarchy learned: which spaces each task's procedures use.")
+    else:
+        page.skip(f"fig-hierarchy-{e}", "No run records a hierarchy in summary.json (no procedures in these algorithms).")
 
-        discovered = {}
-        for run in sorted(mine, key=lambda r: r.seed):
-            if (run.path / "chime_hierarchy.png").exists():
-                discovered.setdefault(run.label, run)
-        if discovered:
-            parts.append("<h3>Discovered models (CHIME)</h3>")
-            for label, run in discovered.items():
-                for fig, what in (("hierarchy", "the models it discovered (output <- input | context)"),
-                                  ("timeline", "when each model was discovered, refined, became controllable or was dropped")):
-                    target = out / f"chime-{fig}-{e}-{_slug(label)}.png"
-                    with atomic_path(target) as tmp:
-                        Path(tmp).write_bytes((run.path / f"chime_{fig}.png").read_bytes())
-                    add(f"fig-chime-{fig}-{e}-{_slug(label)}", target, f"{label}, seed {run.seed}: {what}.")
 
-        parts.append("<h3>The learner's test solutions</h3>")
-        shots = _snapshots(mine, out, goals_per_space, notify)
-        if not shots:
-            skip(f"fig-solutions-{e}", "No final checkpoint to restore a learner from.")
-        for label in dict.fromkeys(s[0] for s in shots):
-            these = [s for s in shots if s[0] == label]
-            parts.append(f'<h4 style="color:{colour[label]}">{html.escape(label)}, seed {these[0][1]}</h4>'
-                         '<div class="shots">')
-            for _, _, space, path, caption in these:
-                if path is None:
-                    parts.append(f'<p class="skip">{html.escape(caption)}</p>')
-                else:
-                    add(f"fig-solution-{e}-{_slug(label)}-{_slug(path.stem)}", path, caption)
-            parts.append("</div>")
-    page = ("<!doctype html><html><head><meta charset=\"utf-8\"><title>sgim report</title>"
-            f"<style>{_CSS}</style></head><body>" + "\n".join(parts) + "</body></html>\n")
-    write_text(report.index, page)
-    return report
+def _discovered_models(page: _Page, env: str, mine: list[RunInfo]) -> None:
+    """CHIME's discovered models and their timeline (the first seed of each algorithm that has them)."""
+    e = _slug(env)
+    discovered = {}
+    for run in sorted(mine, key=lambda r: r.seed):
+        if (run.path / "chime_hierarchy.png").exists():
+            discovered.setdefault(run.label, run)
+    if not discovered:
+        return
+    page.html("<h3>Discovered models (CHIME)</h3>")
+    for label, run in discovered.items():
+        for fig, what in (("hierarchy", "the models it discovered (output <- input | context)"),
+                          ("timeline", "when each model was discovered, refined, became controllable or was dropped")):
+            target = page.out / f"chime-{fig}-{e}-{_slug(label)}.png"
+            with atomic_path(target) as tmp:
+                Path(tmp).write_bytes((run.path / f"chime_{fig}.png").read_bytes())
+            page.add(f"fig-chime-{fig}-{e}-{_slug(label)}", target, f"{label}, seed {run.seed}: {what}.")
+
+
+def _solutions(page: _Page, env: str, mine: list[RunInfo], goals_per_space: int, notify) -> None:
+    """The learner's test solutions, drawn (the first seed of each algorithm)."""
+    e = _slug(env)
+    page.html("<h3>The learner's test solutions</h3>")
+    shots = _snapshots(mine, page.out, goals_per_space, notify)
+    if not shots:
+        page.skip(f"fig-solutions-{e}", "No final checkpoint to restore a learner from.")
+    for label in dict.fromkeys(s[0] for s in shots):
+        these = [s for s in shots if s[0] == label]
+        page.html(f'<h4 style="color:{page.colour[label]}">{html.escape(label)}, seed {these[0][1]}</h4>'
+                  '<div class="shots">')
+        for _, _, space, path, caption in these:
+            if path is None:
+                page.html(f'<p class="skip">{html.escape(caption)}</p>')
+            else:
+                page.add(f"fig-solution-{e}-{_slug(label)}-{_slug(path.stem)}", path, caption)
+        page.html("</div>")
