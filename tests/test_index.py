@@ -76,6 +76,24 @@ def test_nearest_is_query_of_one_bit_for_bit(n, dim, seed):
                 assert (qd[0, 0], qid[0, 0]) == (d, id_)
 
 
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(1, 400), dim=st.integers(1, 3), k=st.integers(2, 9), seed=st.integers(0, 2**31))
+def test_nearest_distance_reuses_the_last_query_only_while_the_index_is_unchanged(n, dim, k, seed):
+    rng = np.random.default_rng(seed)
+    index = NNIndex(dim, capacity=4, min_buffer=16)
+    for i, p in enumerate(np.round(rng.random((n, dim)), 1)):   # ties between tree and buffer
+        index.add(p, i)
+    x = np.round(rng.random(dim), 1)
+    d, _ = index.query(x, k)
+    assert index.nearest_distance(x) == d[0, 0] == index.nearest(x)[0]   # the same float, remembered
+    index.add(x + 0.5, n)                                                 # changed: asked again
+    assert index.nearest_distance(x) == index.nearest(x)[0]
+    index.add(x, n + 1)
+    assert index.nearest_distance(x) == 0.0
+    y = np.round(rng.random(dim), 1)
+    assert index.nearest_distance(y) == index.nearest(y)[0]                # another point: its own answer
+
+
 def test_nearest_of_an_empty_index():
     assert NNIndex(2).nearest(np.zeros(2)) == (np.inf, -1)
 

@@ -264,7 +264,7 @@ class Learner:
                 d = space.diagonal
             comps[j] = c = math.exp(-d / self.scale)
             raw_goals[j] = space.denormalise(goal)
-            before = math.exp(-self.memory.index[task].nearest(goal)[0] / self.scale)
+            before = math.exp(-self.memory.index[task].nearest_distance(goal) / self.scale)
             points[j].append((strategy.name, task, goal, c, progress_sample(c, before)))
             for k in self._reached[strategy.name]:
                 if k != task and changed[k][j]:                        # comp(w_r): every other space reached

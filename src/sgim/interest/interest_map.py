@@ -216,7 +216,9 @@ class _Weights:
 
     def _write(self, i: int, leaf: Region, k: int, cost: float) -> None:
         interest = leaf.interest[k]
-        value = interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0
+        self._put(i, interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0)
+
+    def _put(self, i: int, value: float) -> None:
         old = float(self.w[i])
         if value == old:
             return
@@ -235,8 +237,7 @@ class _Weights:
 
     def split(self, task: str, leaf: Region, children: tuple[Region, Region], costs: list[float]) -> None:
         for j in range(len(costs)):
-            leaf.interest[j] = 0.0
-            self._write(leaf.slot + j, leaf, j, costs[j])
+            self._put(leaf.slot + j, 0.0)
         for child in children:
             self.append(task, child, costs)
 

@@ -46,7 +46,7 @@ def split_score(n_left: int, n_right: int, progress_left: float, progress_right:
 class Region:
     """A box [lo, hi] of the unit cube with its points, their strategies, competences and progress samples
     (time-ordered rows of one array: point coordinates, strategy, competence, sample), and per strategy the
-    interest of its last ``window`` points."""
+    interest of its last ``window`` points.  A region that split holds none of these (None): its children do."""
 
     __slots__ = ("lo", "hi", "volume", "rows", "n", "n_strategies", "recent", "counts", "interest", "split_dim",
                  "split_value", "children", "slot")
@@ -178,13 +178,11 @@ class Region:
         lo_right[j] = v
         k = len(self.interest)
         left, right = Region(self.lo, hi_left, k), Region(lo_right, self.hi, k)
-        d = self.lo.size
         for child, mine in ((left, side), (right, ~side)):
             child.rows = self.rows[: self.n][mine]
             child.n = len(child.rows)
             child.rebuild(window)
         self.split_dim, self.split_value, self.children = j, v, (left, right)
-        self.rows, self.n = np.zeros((0, d + 3)), 0
-        self.recent, self.counts = np.zeros((k, 0)), [0] * k
-        self.interest = [0.0] * k
+        self.n = 0   # an inner region holds nothing: its points are its children's (and a checkpoint is smaller)
+        self.rows = self.recent = self.counts = self.interest = None
         return left, right

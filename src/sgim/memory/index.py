@@ -77,6 +77,7 @@ class NNIndex:
 
     def _checkpoint_restore(self) -> None:
         """After a checkpoint is loaded: the same tree over the same first ``n_tree`` points."""
+        self._last = None
         self._build_tree()
 
     def _grow(self, capacity: int) -> None:
@@ -135,6 +136,15 @@ class NNIndex:
         if best_i < 0:
             return np.inf, -1
         return float(best_d), int(self.ids[best_i])
+
+    def nearest_distance(self, x: np.ndarray) -> float:
+        """The distance from one query ``x`` (dim,) to its nearest point (inf when empty): :meth:`nearest`'s,
+        taken from the last k-nearest query of the same point when the index has not changed since (a
+        strategy's own query of the goal, then the learner's competence there before the episode)."""
+        last = self._last
+        if last is not None and last[0] == self.n and last[1] == x.tobytes():
+            return last[2]
+        return self.nearest(x)[0]
 
     def _buffer_distances(self, x: np.ndarray) -> np.ndarray:
         """The (m, b) distances of the m rows of ``x`` to the buffer's b points: ``sqrt(einsum)`` of their
