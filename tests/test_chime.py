@@ -8,8 +8,7 @@ import pytest
 
 from sgim import make_env, make_learner
 from sgim.chime import ModelSpec, Planner, model_competence
-from sgim.chime.discovery import Model
-from sgim.chime.models import ModelData
+from sgim.chime.data import ModelData
 from sgim.cli import app
 from sgim.competence import normalised_distance
 from sgim.config import ConfigError
@@ -40,8 +39,8 @@ def test_discovers_the_chain_a_then_b_from_a_and_no_model_of_noise(chain):
     learner = chain
     assert active(learner) == {("a", "actions", ()), ("b", "a", ())}
     events = learner.models.events
-    first = {(e["output"], e["event"]): e["episode"] for e in reversed(events)}
-    assert first[("a", "discovered")] < first[("a", "controllable")] <= first[("b", "discovered")]
+    first = {(e["output"], e["inputs"][0], e["event"]): e["episode"] for e in reversed(events)}
+    assert first[("a", "actions", "discovered")] < first[("a", "actions", "controllable")] <= first[("b", "a", "discovered")]
     assert not any(e["output"] == "noise" for e in events if e["event"] != "dropped")
     assert learner.tasks == ["a", "b"]                     # each kept model made its output a task
 
@@ -94,7 +93,7 @@ def _scripted_pushes(n=1200, seed=0):
     for spec in (ModelSpec("actions", "robot", ("robot@start",)), ModelSpec("actions", "cylinder1_rel", ("robot@start",)),
                  ModelSpec("robot", "cylinder1", ("cylinder1_rel@start",))):
         data = ModelData(spec, 3000).refresh(models.store)
-        models.models.append(Model(len(models.models), spec, data, models._competence(data), 0))
+        models.add(spec, data, models.analysis.competence(data), 0)
         models.controllable[spec.output] = 0
     return models
 

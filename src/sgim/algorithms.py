@@ -97,7 +97,7 @@ def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
 
 
 def _chime_models(c: dict, env: Environment, seed: int):
-    from .chime import ModelSet
+    from .chime import ModelSet, Params
 
     for key in ("chime.max_plan_length", "chime.random_length"):
         if c[key] > c["explore.max_primitives"]:
@@ -105,7 +105,7 @@ def _chime_models(c: dict, env: Environment, seed: int):
     for name in c["chime.observables"]:
         if name not in env.outcome_spaces:
             raise ConfigError(f"chime.observables: unknown observable {name!r}; observables: {', '.join(env.outcome_spaces)}")
-    return ModelSet({k[len("chime."):]: v for k, v in c.items() if k.startswith("chime.")}, seed)
+    return ModelSet(Params.from_config(c), seed)
 
 
 def _chime(c: dict, env: Environment, seed: int, models) -> list[Strategy]:

@@ -1,17 +1,22 @@
 """CHIME (Manoury et al. 2019; paper section 4.2): tasks that emerge from data, and planning through them.
 
-    data.py        one row per executed primitive (transition)
+    params.py      the chime.* parameters as one frozen dataclass
     models.py      model triples (input, output, context) + form; local regression; competence
-    discovery.py   the dynamic model set: discovery, refinement, controllability, dropping, events
+    data.py        one row per executed primitive (transition); each model's data and neighbour index
+    modelset.py    the dynamic model set: the learner's hooks, recording, exploitation, events
+    discovery.py   its analysis: scoring, controllability, dropping, refinement, discovery
+    hierarchy.py   the hierarchy H of the models: edges, cycles, levels
     planning.py    closed-loop execution and planning through the models
     strategies.py  action-space and outcome-space exploration
-    figures.py     the discovered hierarchy and the timeline of discoveries
+
+The figures of a run are in :mod:`sgim.report.chime`.
 """
 
-from .discovery import Model, ModelSet
 from .models import ACTIONS, ModelSpec, model_competence
+from .modelset import Model, ModelSet
+from .params import Params
 from .planning import Actuator, Planner
 from .strategies import ActionSpaceExploration, OutcomeSpaceExploration
 
 __all__ = ["ACTIONS", "ActionSpaceExploration", "Actuator", "Model", "ModelSet", "ModelSpec", "OutcomeSpaceExploration",
-           "Planner", "model_competence"]
+           "Params", "Planner", "model_competence"]

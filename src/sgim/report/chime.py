@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .draw import _pyplot, save_figure
-from ..chime.models import ACTIONS, START
+from ..chime.models import ACTIONS, started
 
 _EVENTS = {"discovered": ("o", "#2ca02c"), "refined": ("D", "#1f77b4"), "controllable": ("*", "#ff7f0e"),
            "dropped": ("X", "#d62728")}
@@ -37,7 +37,7 @@ def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> 
         spec = m.spec
         solid.append((spec.output, spec.input, m))
         for c in spec.context:
-            k = c[: -len(START)] if c.endswith(START) else None
+            k = started(c)
             if k in spaces and k != spec.output:
                 dotted.append((spec.output, k))
             else:
@@ -98,10 +98,10 @@ def timeline_figure(models, episodes: int, path: Path, title: str = "") -> Path:
         c = colours(outputs.index(m.spec.output) % 10)
         top.plot(ep, comp, "-" if m.active else "--", color=c, lw=1.4 if m.active else 0.9,
                  label=f"#{m.id} {m.spec.label()}" if m.active else None)
-    top.axhline(p["keep_competence"], color="#999", lw=0.8, ls=":")
-    top.axhline(p["controllable_competence"], color="#666", lw=0.8, ls="--")
-    top.text(episodes, p["keep_competence"], " keep", fontsize=7, va="center", color="#777")
-    top.text(episodes, p["controllable_competence"], " controllable", fontsize=7, va="center", color="#555")
+    top.axhline(p.keep_competence, color="#999", lw=0.8, ls=":")
+    top.axhline(p.controllable_competence, color="#666", lw=0.8, ls="--")
+    top.text(episodes, p.keep_competence, " keep", fontsize=7, va="center", color="#777")
+    top.text(episodes, p.controllable_competence, " controllable", fontsize=7, va="center", color="#555")
     top.set_ylim(0, 1)
     top.set_ylabel("model competence")
     top.grid(alpha=0.3)

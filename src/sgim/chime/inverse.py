@@ -1,0 +1,163 @@
+"""The inverse of a CHIME model, L_T : (S_T, Omega_j) -> C_i (paper section 4.2): one step towards a goal.
+
+In the model's normalised units (:mod:`sgim.chime.models`), for the current
+context s and the wanted output y* (the goal itself for a *value* model,
+the change ``u(w) - u(w_now)`` for a *change* model), aiming at y* itself
+and at half of the way there (successive, gentler steps: in Setup3 a big
+push is a kick whose outcome is hard to predict).  Every data point n has a
+local linear fit of the forward model around it (``b_n``, Jacobian ``J_n``,
+local noise, neighbourhood radius r_n; :meth:`~sgim.chime.data.ModelData.fits`,
+cached between analyses):
+
+* direct: the ``k / 2`` data points nearest (s, y*) in (context, output)
+  propose their input c_n again, and c_n moved by a Jacobian step from the
+  prediction at the current context, ``y_0 = b_n + J_s^T (s - s_n)``:
+  ``c = c_n + (J_c J_c^T + mu I)^-1 J_c (y* - y_0)`` (at most as far as the
+  inputs of its fit's neighbours, inside the data's input range).  Each candidate x = (s, c) is predicted by the fit of
+  its own nearest data point x_a, ``M(x) = b_a + J_a^T (x - x_a)``
+  (:meth:`~sgim.chime.data.ModelData.predict`), and trusted only where the
+  model has data: ``|x - x_a| + r_a`` at most ``trust`` times the model's
+  typical neighbourhood size (:meth:`~sgim.chime.data.ModelData.spread`);
+  without a trusted candidate there is no direct proposal (a push is not
+  predicted from far away);
+* through the context ("going around the object first"): for the context
+  spaces that are observables with models and that can be reached *without
+  disturbing the output* (the output changed in less than ``disturbance`` of
+  the transitions that changed the context space), the data points whose
+  output is nearest y* among those matching the other context spaces give a
+  context to reach first; the one with the least predicted distance times
+  ``gamma^(1 + n)`` is proposed, n the steps its context is away (its
+  distance over the typical one-step change of that space), so a context
+  nearby is preferred to a far one, which may not be reachable at all.
+
+A proposal's score is its predicted distance to the goal plus the local
+noise of the fit that predicts it, times ``gamma`` for a direct step (the
+paper's gamma^n penalty of a plan of n steps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .models import started
+
+
+@dataclass
+class Proposal:
+    """One step towards a goal: the model, its predicted normalised distance to the goal after the step, its
+    score, the normalised input to apply, and contexts to reach first (raw, per space; None for a direct step)."""
+
+    model: object
+    predicted: float
+    score: float
+    input: np.ndarray
+    context_goal: dict | None = None
+
+
+def context_now(models, spec, state: dict, context: dict) -> np.ndarray:
+    """The model's context at the current state, normalised."""
+    parts = []
+    for name in spec.context:
+        k = started(name)
+        if k in models.spaces:
+            parts.append(models.spaces[k].normalise(state[k]))
+        else:
+            parts.append(models.contexts[name].normalise(context.get(name, np.nan)))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_only: bool = False):
+    """The best-scored step of ``model`` towards the raw ``goal`` of its output among those predicting progress
+    (see the module docstring), or None."""
+    spec, data = model.spec, model.data
+    if len(data) < 2:
+        return None
+    out = models.spaces[spec.output]
+    now = np.asarray(state[spec.output], dtype=float)
+    if spec.relative:
+        if not np.all(np.isfinite(now)):
+            return None
+        y_star = (goal - now) / out.range
+        targets = [y_star, 0.5 * y_star]
+        d_now = float(np.linalg.norm(y_star))
+    else:
+        y_star = out.normalise(goal)
+        targets = [y_star, 0.5 * (y_star + out.normalise(now))]
+        d_now = float(np.linalg.norm(y_star - out.normalise(now))) if np.all(np.isfinite(now)) else np.inf
+    targets = [t for t in targets if np.all(np.isfinite(t))]
+    s = context_now(models, spec, state, context)
+    if not np.all(np.isfinite(s)):
+        return None
+    found = [_direct(models, model, s, y_star, targets)]
+    if not direct_only:
+        found.append(_via_context(models, model, s, y_star, targets))
+    found = [f for f in found if f is not None and f.predicted < d_now]
+    return min(found, key=lambda f: f.score) if found else None
+
+
+def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> Proposal | None:
+    p, data = models.params, model.data
+    S, C, Y = data.S, data.C, data.Y
+    n, ds = data.n, data.ds
+    m = min(max(1, p.neighbours // 2), n)
+    ctx_d2 = ((S - s[None, :]) ** 2).sum(axis=1)
+    anchors, wanted = [], []
+    for t in targets:
+        joint = ctx_d2 + ((Y - t[None, :]) ** 2).sum(axis=1)
+        a = np.argpartition(joint, m - 1)[:m] if m < n else np.arange(n)
+        anchors.append(a)
+        wanted.append(np.broadcast_to(t, (len(a), t.size)))
+    A, T = np.concatenate(anchors), np.concatenate(wanted)
+    f = data.fits(A, p.neighbours, p.ridge)
+    Js, Jc = f["J"][:, :ds, :], f["J"][:, ds:, :]
+    y0 = f["b"] + np.einsum("md,mde->me", s[None, :] - S[A], Js)
+    G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(Jc.shape[1])[None]
+    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, T - y0)[..., None])[..., 0]
+    norm = np.linalg.norm(step, axis=1)
+    step *= np.minimum(1.0, f["span"] / np.maximum(norm, 1e-12))[:, None]
+    c = np.concatenate([C[A], np.clip(C[A] + step, C.min(axis=0), C.max(axis=0))])
+    pred, reach, noise = data.predict(np.concatenate([np.broadcast_to(s, (len(c), ds)), c], axis=1),
+                                      p.neighbours, p.ridge)
+    miss = np.linalg.norm(pred - y_star[None, :], axis=1) + noise
+    miss = np.where(reach <= p.trust * data.spread(p.neighbours), miss, np.inf)
+    j = int(np.argmin(miss))
+    if not np.isfinite(miss[j]):
+        return None
+    return Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c[j])
+
+
+def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> Proposal | None:
+    p, data, spec = models.params, model.data, model.spec
+    dims = models.context_dims(spec)
+    reach = {name: sl for name, sl in dims.items()
+             if (k := started(name)) in models.spaces and k != spec.output and models.models_of(k)
+             and models.disturbs(k, spec.output) < p.disturbance}
+    if not reach:
+        return None
+    S, Y = data.S, data.Y
+    gap = S - s[None, :]
+    reachable = np.zeros(S.shape[1], dtype=bool)
+    for sl in reach.values():
+        reachable[sl] = True
+    fixed = ~reachable
+    ok = np.sqrt((gap[:, fixed] ** 2).sum(axis=1)) <= p.context_tolerance if fixed.any() else np.ones(len(S), bool)
+    far = np.sqrt((gap[:, reachable] ** 2).sum(axis=1)) > p.context_tolerance
+    idx = np.flatnonzero(ok & far)
+    if not idx.size:
+        return None
+    steps = sum(np.ceil(np.linalg.norm(gap[idx, sl], axis=1) / models.step_size(started(name)))
+                for name, sl in reach.items())
+    best = None
+    for t in targets:
+        order = np.argsort(np.linalg.norm(Y[idx] - t[None, :], axis=1), kind="stable")[: p.neighbours]
+        top = idx[order]
+        predicted = np.linalg.norm(Y[top] - y_star[None, :], axis=1) + data.fits(top, p.neighbours, p.ridge)["noise"]
+        score = predicted * p.gamma ** (1.0 + steps[order])
+        j = int(np.argmin(score))
+        if best is None or score[j] < best.score:
+            i = int(top[j])
+            goals = {started(name): models.spaces[started(name)].denormalise(S[i, sl]) for name, sl in reach.items()}
+            best = Proposal(model, float(predicted[j]), float(score[j]), data.C[i], context_goal=goals)
+    return best
