@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -89,3 +90,36 @@ def test_buffer_distances_are_the_broadcast_ones_bit_for_bit():
         x = rng.random((40, dim))
         diff = x[:, None, :] - index.points[None, index.n_tree: index.n, :]
         assert np.array_equal(index._buffer_distances(x), np.sqrt(np.einsum("mbj,mbj->mb", diff, diff)))
+
+
+@pytest.mark.parametrize("min_buffer,sizes", [(256, [1, 300, 5, 2000, 1]), (4, [3, 1, 50, 7, 600, 2]), (1, [1] * 40 + [100])])
+def test_add_many_rebuilds_as_the_adds_one_by_one(min_buffer, sizes):
+    """add_many jumps from rebuild to rebuild; the tree ends over the same first points as m calls of add."""
+    rng = np.random.default_rng(3)
+    one, many = NNIndex(2, capacity=2, min_buffer=min_buffer), NNIndex(2, capacity=2, min_buffer=min_buffer)
+    for m in sizes:
+        pts = rng.random((m, 2))
+        ids = np.arange(one.n, one.n + m)
+        for p, i in zip(pts, ids):
+            one.add(p, int(i))
+        many.add_many(pts, ids)
+        assert (many.n, many.n_tree) == (one.n, one.n_tree)
+    q = rng.random((5, 2))
+    assert all(np.array_equal(a, b) for a, b in zip(one.query(q, 3), many.query(q, 3)))
+
+
+def test_rebuild_puts_every_point_in_the_tree_and_a_checkpoint_keeps_it():
+    from sgim.store import checkpoint as ck
+
+    rng = np.random.default_rng(4)
+    index = NNIndex(3, min_buffer=256)
+    index.add_many(rng.random((300, 3)), np.arange(300))
+    assert index.n_tree < index.n
+    q = rng.random((6, 3))
+    before = index.query(q, 4)
+    index.rebuild()
+    assert index.n_tree == index.n == 300
+    after = index.query(q, 4)
+    np.testing.assert_allclose(before[0], after[0]) and np.testing.assert_array_equal(before[1], after[1])
+    restored = ck.decode(*ck.encode(index))
+    assert restored.n_tree == 300 and all(np.array_equal(a, b) for a, b in zip(restored.query(q, 4), after))

@@ -37,7 +37,8 @@ def test_contract(push):
 
 
 def test_spaces_and_context(push):
-    assert list(push.outcome_spaces) == ["robot", "cylinder1", "cylinder1_rel", "cylinder2", "cylinder2_rel", "button"]
+    assert list(push.outcome_spaces) == ["robot", "cylinder1", "cylinder1_rel", "cylinder2", "cylinder2_rel", "button",
+                                        "cylinder1_rel_cylinder2", "cylinder1_rel_button", "cylinder2_rel_button"]
     ctx = push.reset(seed=4)
     lo, hi = push.parameters()["cylinder_radius"]
     assert lo <= ctx["cylinder1_radius"][0] <= hi and 0 <= ctx["obstacle1_colour"][0] <= 1
@@ -81,6 +82,20 @@ def test_a_cylinder_pushes_another(push):
           obstacles=[[350.0, 50.0]], obstacle_radii=[15.0])
     obs = push.execute(np.array([[0.6, 0.0]]))
     assert obs.changed["cylinder2"] and obs.outcomes["cylinder2"][0] > 160
+    # the third level's observables: cylinder 1 relative to cylinder 2 and to the button
+    o = obs.outcomes
+    np.testing.assert_array_equal(o["cylinder1_rel_cylinder2"], o["cylinder1"] - o["cylinder2"])
+    np.testing.assert_array_equal(o["cylinder2_rel_button"], o["cylinder2"] - push.button)
+    assert obs.changed["cylinder1_rel_cylinder2"] and obs.changed["cylinder2_rel_button"]
+
+
+@pytest.mark.parametrize("space", ["cylinder1_rel_cylinder2", "cylinder2_rel_button"])
+def test_the_solver_puts_a_cylinder_beside_another_or_the_button(push, space):
+    push.reset(seed=3)
+    rng = np.random.default_rng(1)
+    solver = PushSolver(push)
+    obs = push.execute(solver.demonstrate(space, rng))
+    assert obs.changed[space] and np.linalg.norm(obs.outcomes[space] - solver.target) < 60.0
 
 
 def test_walls_hold(push, rng):

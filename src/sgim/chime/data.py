@@ -107,8 +107,10 @@ class Transitions:
 class ModelData:
     """The data of one model, kept up to date from the store (see the module docstring).
 
-    ``X`` = (S, C) (context, input) are the points of an :class:`NNIndex` whose ids are positions in the data;
-    ``Y`` the outputs, ``rows`` the store rows (increasing), ``changed`` whether the output changed there."""
+    Two :class:`NNIndex` over the data points (ids: positions in the data): ``index`` over the forward model's
+    inputs x = (s, c) (context, input), ``outputs`` over (s, y) (context, output), where the inverse looks for
+    data like the goal (built at its first use).  ``rows``: their store rows (increasing); ``changed``: whether the output changed.
+    Columns are preallocated and double when full."""
 
     def __init__(self, spec: ModelSpec, max_data: int) -> None:
         self.spec = spec
@@ -117,13 +119,12 @@ class ModelData:
         self.n = 0
         self.ds = -1      # context dimension, known at the first refresh
         self.index: NNIndex | None = None
-        self.rows = np.zeros(0, dtype=np.int64)
-        self.changed = np.zeros(0, dtype=bool)
-        self._Y = np.zeros((0, 0))
+        self.outputs: NNIndex | None = None
+        self.lo = self.hi = None   # the range of the inputs c in the data
         self.total = 0    # number of data points where the output changed, ever (not only the window)
         self.added = 0    # number of data points ever
         self._spread: tuple[int, float] | None = None
-        self._fit: dict[str, np.ndarray] | None = None   # local fits at the data points, see fits()
+        self._cols: dict[str, np.ndarray] = {}   # rows, changed, their running count, the local fits (see fits())
 
     # ------------------------------------------------------------ growing
     def refresh(self, store: Transitions) -> "ModelData":
@@ -137,41 +138,64 @@ class ModelData:
         S, C, Y, train, changed = features(store, self.spec, new)
         if self.index is None:
             self.ds = S.shape[1]
-            self.index = NNIndex(S.shape[1] + C.shape[1])
-            self._Y = np.zeros((self.index.points.shape[0], Y.shape[1]))
+            self._empty(S.shape[1] + C.shape[1], Y.shape[1], 1024)
         if not train.any():
             return self
         m = int(train.sum())
         self.total += int(changed.sum())
         self.added += m
         self._append(np.concatenate([S[train], C[train]], axis=1), Y[train], new[train], changed[train])
-        keep = np.union1d(np.arange(max(0, self.n - self.max_data), self.n),
-                          np.flatnonzero(self.changed)[-self.max_data:])
-        if self.n - len(keep) > max(1, self.max_data // 10):
-            self._rebuild(keep)
+        recent = self.n - self.max_data                    # the points before this one are not the newest
+        if recent > max(1, self.max_data // 10):
+            count = self._cols["count"]
+            old = max(0, min(self.max_data, int(count[self.n])) - int(count[self.n] - count[recent]))
+            if recent - old > max(1, self.max_data // 10):     # older points kept: changed, among the last max_data such
+                kept = np.flatnonzero(self.changed)[-self.max_data:]
+                self._rebuild(np.concatenate([kept[kept < recent], np.arange(recent, self.n)]))
         return self
 
+    def _empty(self, dx: int, dy: int, capacity: int) -> None:
+        self.n = 0
+        self.index, self.outputs = NNIndex(dx, capacity=capacity), None
+        self.lo = self.hi = None
+        self._cols = {"Y": np.zeros((capacity, dy)), "rows": np.zeros(capacity, np.int64), "changed": np.zeros(capacity, bool),
+                      "count": np.zeros(capacity + 1, np.int64), "at": np.zeros(capacity, np.int64),
+                      "b": np.zeros((capacity, dy)), "J": np.zeros((capacity, dx, dy)), "noise": np.zeros(capacity),
+                      "radius": np.zeros(capacity), "span": np.zeros(capacity)}
+
     def _append(self, X: np.ndarray, Y: np.ndarray, rows: np.ndarray, changed: np.ndarray) -> None:
-        m = len(rows)
-        self.index.add_many(X, np.arange(self.n, self.n + m))
-        if self.n + m > len(self._Y):
-            grown = np.zeros((self.index.points.shape[0], self._Y.shape[1]))
-            grown[: self.n] = self._Y[: self.n]
-            self._Y = grown
-        self._Y[self.n: self.n + m] = Y
-        self.rows = np.concatenate([self.rows, rows])
-        self.changed = np.concatenate([self.changed, changed])
+        m, n = len(rows), self.n
+        ids = np.arange(n, n + m)
+        self._index_add(self.index, X, ids)
+        if self.outputs is not None:
+            self._index_add(self.outputs, np.concatenate([X[:, : self.ds], Y], axis=1), ids)
+        C = X[:, self.ds:]
+        self.lo = C.min(axis=0) if self.lo is None else np.minimum(self.lo, C.min(axis=0))
+        self.hi = C.max(axis=0) if self.hi is None else np.maximum(self.hi, C.max(axis=0))
+        cols = self._cols
+        if n + m > len(cols["rows"]):
+            cap = len(cols["rows"])
+            while cap < n + m:
+                cap *= 2
+            for key, v in cols.items():
+                grown = np.zeros((cap + (key == "count"),) + v.shape[1:], v.dtype)
+                grown[: len(v)] = v
+                cols[key] = grown
+        cols["Y"][n: n + m] = Y
+        cols["rows"][n: n + m] = rows
+        cols["changed"][n: n + m] = changed
+        cols["count"][n + 1: n + m + 1] = cols["count"][n] + np.cumsum(changed)
         self.n += m
-        if self._fit is not None:
-            self._fit = {key: np.concatenate([v, np.zeros((m,) + v.shape[1:], v.dtype)]) for key, v in self._fit.items()}
+
+    @staticmethod
+    def _index_add(index: NNIndex, points: np.ndarray, ids: np.ndarray) -> None:
+        index.add_many(points, ids)
+        if len(ids) > index.min_buffer:
+            index.rebuild()                             # filled at once: one tree over all, no buffer
 
     def _rebuild(self, keep: np.ndarray) -> None:
         X, Y, rows, changed = self.X[keep], self.Y[keep], self.rows[keep], self.changed[keep]
-        self.n = 0
-        self.index = NNIndex(X.shape[1], capacity=len(keep))
-        self._Y = np.zeros((len(keep), Y.shape[1]))
-        self.rows, self.changed = self.rows[:0], self.changed[:0]
-        self._fit = None
+        self._empty(X.shape[1], Y.shape[1], len(keep))
         self._append(X, Y, rows, changed)
 
     # ------------------------------------------------------------ reading
@@ -193,8 +217,28 @@ class ModelData:
         return self.X[:, self.ds:]
 
     @property
+    def rows(self) -> np.ndarray:
+        """The store row of each data point (increasing), (n,)."""
+        return self._cols["rows"][: self.n] if self._cols else np.zeros(0, np.int64)
+
+    @property
+    def changed(self) -> np.ndarray:
+        """Whether the output changed at each data point, (n,)."""
+        return self._cols["changed"][: self.n] if self._cols else np.zeros(0, bool)
+
+    @property
     def Y(self) -> np.ndarray:
-        return self._Y[: self.n]
+        """Outputs of the forward model, (n, e)."""
+        return self._cols["Y"][: self.n] if self._cols else np.zeros((0, 0))
+
+    def like(self, s: np.ndarray, targets: np.ndarray, m: int) -> np.ndarray:
+        """Positions (len(targets), m') of the m data points nearest (s, t) in (context, output) for each
+        target output t (nearest first)."""
+        if self.outputs is None:                  # built at the first use (the planner's, not a candidate's)
+            self.outputs = NNIndex(self.ds + self.Y.shape[1], capacity=len(self._cols["rows"]))
+            self._index_add(self.outputs, np.concatenate([self.S, self.Y], axis=1), np.arange(self.n))
+        Q = np.concatenate([np.broadcast_to(s, (len(targets), self.ds)), targets], axis=1)
+        return self.outputs.query(Q, m)[1]
 
     def positions(self, rows: np.ndarray) -> np.ndarray:
         """Position in the data of each store row, -1 where the row is not a data point."""
@@ -236,16 +280,13 @@ class ModelData:
         points (itself included) give ``b`` (m, e) = M(x_n), the Jacobian ``J`` (m, d, e), the local ``noise``
         (root mean square residual, (m,)), ``radius`` (mean distance of the neighbours, (m,)) and ``span`` (the
         largest distance of their inputs c from the point's, (m,): how far its fit reaches in C).  Computed
-        for the points that lack one, and kept until :meth:`forget_fits` (the model set forgets them at each
-        analysis): "cache fits between analyses"."""
+        for the points that lack one, and kept until the data have grown by a tenth since (or are trimmed):
+        the fits are cached, not recomputed at every query."""
         pos = np.asarray(pos, dtype=np.int64)
-        if self._fit is None:
-            d, e = self.X.shape[1], self._Y.shape[1]
-            self._fit = {"ok": np.zeros(self.n, bool), "b": np.zeros((self.n, e)), "J": np.zeros((self.n, d, e)),
-                         "noise": np.zeros(self.n), "radius": np.zeros(self.n), "span": np.zeros(self.n)}
-        f = self._fit
-        todo = np.unique(pos[~f["ok"][pos]])
-        if todo.size:
+        f = self._cols
+        stale = 10 * f["at"][pos] < 9 * self.n        # never fitted (at = 0), or fitted before the last tenth came
+        if stale.any():
+            todo = np.unique(pos[stale])
             X = self.X
             nn = self.neighbours(X[todo], k)
             b, J, noise = local_linear(X, self.Y, X[todo], nn, ridge, residual=True)
@@ -253,19 +294,17 @@ class ModelData:
             gap = X[nn] - X[todo][:, None, :]
             f["radius"][todo] = np.linalg.norm(gap, axis=2).mean(axis=1)
             f["span"][todo] = np.linalg.norm(gap[:, :, self.ds:], axis=2).max(axis=1)
-            f["ok"][todo] = True
-        return {key: v[pos] for key, v in f.items() if key != "ok"}
-
-    def forget_fits(self) -> None:
-        self._fit = None
+            f["at"][todo] = self.n
+        return {key: f[key][pos] for key in ("b", "J", "noise", "radius", "span")}
 
     def predict(self, Q: np.ndarray, k: int, ridge: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """M(x) for query rows (m, d) by the cached fit of each query's nearest data point x_a,
-        ``b_a + J_a^T (x - x_a)``; also the trust distance ``|x - x_a| + radius_a`` (compare with
-        :meth:`spread`) and the fit's local noise."""
+        ``b_a + J_a^T (x - x_a)``; also the trust distance ``sqrt(|x - x_a|^2 + radius_a^2)`` (about the mean
+        distance from x to x_a's neighbours; compare with :meth:`spread`) and the fit's local noise."""
         Q = np.atleast_2d(Q)
         _, nn = self.index.query(Q, 1)
         a = nn[:, 0]
         f = self.fits(a, k, ridge)
         dx = Q - self.X[a]
-        return f["b"] + np.einsum("md,mde->me", dx, f["J"]), np.linalg.norm(dx, axis=1) + f["radius"], f["noise"]
+        reach = np.sqrt((dx * dx).sum(axis=1) + f["radius"] ** 2)
+        return f["b"] + np.einsum("md,mde->me", dx, f["J"]), reach, f["noise"]

@@ -7,19 +7,23 @@ and at half of the way there (successive, gentler steps: in Setup3 a big
 push is a kick whose outcome is hard to predict).  Every data point n has a
 local linear fit of the forward model around it (``b_n``, Jacobian ``J_n``,
 local noise, neighbourhood radius r_n; :meth:`~sgim.chime.data.ModelData.fits`,
-cached between analyses):
+cached until the data have grown by a tenth):
 
 * direct: the ``k / 2`` data points nearest (s, y*) in (context, output)
-  propose their input c_n again, and c_n moved by a Jacobian step from the
-  prediction at the current context, ``y_0 = b_n + J_s^T (s - s_n)``:
-  ``c = c_n + (J_c J_c^T + mu I)^-1 J_c (y* - y_0)`` (at most as far as the
-  inputs of its fit's neighbours, inside the data's input range).  Each candidate x = (s, c) is predicted by the fit of
-  its own nearest data point x_a, ``M(x) = b_a + J_a^T (x - x_a)``
-  (:meth:`~sgim.chime.data.ModelData.predict`), and trusted only where the
-  model has data: ``|x - x_a| + r_a`` at most ``trust`` times the model's
-  typical neighbourhood size (:meth:`~sgim.chime.data.ModelData.spread`);
-  without a trusted candidate there is no direct proposal (a push is not
-  predicted from far away);
+  give candidates: their input c_n again (a replay), predicting their
+  recorded outcome moved to the current context, ``y_0 = y_n + J_s^T (s -
+  s_n)``, and c_n moved by a Jacobian step towards y*, ``c = c_n + (J_c
+  J_c^T + mu I)^-1 J_c (y* - y_0)`` (at most as far as the inputs of the
+  fit's neighbours, inside the data's input range), predicting ``y_0 + J_c^T
+  (c - c_n)``.  These predictions are trusted where the context is that of
+  the data point (within ``context_tolerance``: the push replayed from where
+  it was recorded).  Elsewhere the ``CHECKED`` best candidates are predicted
+  by a fit around each x = (s, c) itself (its own k nearest data points),
+  trusted only where the model has data (their mean distance to x at most
+  ``trust`` times the model's typical one,
+  :meth:`~sgim.chime.data.ModelData.spread`), and take one more Jacobian
+  step with that fit.  Without a trusted candidate there is no direct
+  proposal (a push is not predicted from far away);
 * through the context ("going around the object first"): for the context
   spaces that are observables with models and that can be reached *without
   disturbing the output* (the output changed in less than ``disturbance`` of
@@ -41,7 +45,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .models import started
+from .models import local_linear, started
+
+CHECKED = 3   # direct candidates checked with a fit around themselves
 
 
 @dataclass
@@ -100,32 +106,50 @@ def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_
 def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> Proposal | None:
     p, data = models.params, model.data
     S, C, Y = data.S, data.C, data.Y
-    n, ds = data.n, data.ds
-    m = min(max(1, p.neighbours // 2), n)
-    ctx_d2 = ((S - s[None, :]) ** 2).sum(axis=1)
-    anchors, wanted = [], []
-    for t in targets:
-        joint = ctx_d2 + ((Y - t[None, :]) ** 2).sum(axis=1)
-        a = np.argpartition(joint, m - 1)[:m] if m < n else np.arange(n)
-        anchors.append(a)
-        wanted.append(np.broadcast_to(t, (len(a), t.size)))
-    A, T = np.concatenate(anchors), np.concatenate(wanted)
+    near = data.like(s, np.asarray(targets), max(1, p.neighbours // 2))
+    A, T = near.ravel(), np.repeat(np.asarray(targets), near.shape[1], axis=0)
     f = data.fits(A, p.neighbours, p.ridge)
-    Js, Jc = f["J"][:, :ds, :], f["J"][:, ds:, :]
-    y0 = f["b"] + np.einsum("md,mde->me", s[None, :] - S[A], Js)
+    Jc = f["J"][:, data.ds:, :]
+    y0 = Y[A] + np.einsum("md,mde->me", s[None, :] - S[A], f["J"][:, : data.ds, :])   # at the current context
     G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(Jc.shape[1])[None]
     step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, T - y0)[..., None])[..., 0]
-    norm = np.linalg.norm(step, axis=1)
-    step *= np.minimum(1.0, f["span"] / np.maximum(norm, 1e-12))[:, None]
-    c = np.concatenate([C[A], np.clip(C[A] + step, C.min(axis=0), C.max(axis=0))])
-    pred, reach, noise = data.predict(np.concatenate([np.broadcast_to(s, (len(c), ds)), c], axis=1),
-                                      p.neighbours, p.ridge)
-    miss = np.linalg.norm(pred - y_star[None, :], axis=1) + noise
-    miss = np.where(reach <= p.trust * data.spread(p.neighbours), miss, np.inf)
+    step *= np.minimum(1.0, f["span"] / np.maximum(np.linalg.norm(step, axis=1), 1e-12))[:, None]
+    step = np.clip(C[A] + step, data.lo, data.hi) - C[A]
+    c = np.concatenate([C[A], C[A] + step])
+    pred = np.concatenate([y0, y0 + np.einsum("md,mde->me", step, Jc)])
+    miss = np.linalg.norm(pred - y_star[None, :], axis=1) + np.concatenate([f["noise"], f["noise"]])
+    exact = np.tile(np.linalg.norm(s[None, :] - S[A], axis=1) <= p.context_tolerance, 2)
+    found = []
+    if exact.any():                                              # a replay where the data were recorded
+        j = int(np.argmin(np.where(exact, miss, np.inf)))
+        found.append(Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c[j]))
+    _, first = np.unique(miss, return_index=True)
+    checked = _checked(model, data, s, c[first[np.argsort(miss[first], kind="stable")][:CHECKED]], y_star, p)
+    if checked is not None:
+        found.append(checked)
+    return min(found, key=lambda f: f.score) if found else None
+
+
+def _checked(model, data, s: np.ndarray, c: np.ndarray, y_star: np.ndarray, p) -> Proposal | None:
+    """The candidate inputs ``c`` (m, dc) predicted by a fit around each x = (s, c) itself (its k nearest data
+    points), trusted when their mean distance to x is at most ``trust`` times the data's spread, and moved by
+    one more Jacobian step: the best trusted one by its predicted miss (distance to y* plus the fit's noise)."""
+    x = np.concatenate([np.broadcast_to(s, (len(c), s.size)), c], axis=1)
+    nn = data.neighbours(x, p.neighbours)
+    b, J, noise = local_linear(data.X, data.Y, x, nn, p.ridge, residual=True)
+    Jc = J[:, data.ds:, :]
+    G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(c.shape[1])[None]
+    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, y_star[None, :] - b)[..., None])[..., 0]
+    gap = data.X[nn] - x[:, None, :]
+    span = np.linalg.norm(gap[:, :, data.ds:], axis=2).max(axis=1)
+    step *= np.minimum(1.0, span / np.maximum(np.linalg.norm(step, axis=1), 1e-12))[:, None]
+    c1 = np.clip(c + step, data.lo, data.hi)
+    miss = np.linalg.norm(b + np.einsum("md,mde->me", c1 - c, Jc) - y_star[None, :], axis=1) + noise
+    miss = np.where(np.linalg.norm(gap, axis=2).mean(axis=1) <= p.trust * data.spread(p.neighbours), miss, np.inf)
     j = int(np.argmin(miss))
     if not np.isfinite(miss[j]):
         return None
-    return Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c[j])
+    return Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c1[j])
 
 
 def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> Proposal | None:

@@ -188,10 +188,8 @@ class ModelSet:
         return self._stats[key]
 
     def forget(self) -> None:
-        """Before an analysis: measure the statistics again and forget the cached local fits."""
+        """Before an analysis: measure the statistics again."""
         self._stats = {}
-        for m in self.models:
-            m.data.forget_fits()
 
     def edges(self) -> set[tuple[str, str]]:
         """H: (output, used space) for each active model's input and ``@start`` contexts (primitives omitted)."""

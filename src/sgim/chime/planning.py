@@ -151,38 +151,50 @@ class Planner:
 
     def detour(self, act: Actuator, prop: Proposal, space: str, goal: np.ndarray, a: np.ndarray,
                protect: tuple[str, ...]) -> np.ndarray:
-        """Going around: the primitive ``a`` towards ``goal`` of ``space`` against primitives towards waypoints
+        """Going around: when the models predict that the primitive ``a`` towards ``goal`` of ``space`` changes a
+        protected space (by more than ``change_tolerance``), it is compared with primitives towards waypoints
         beside the straight path (its midpoint moved perpendicularly by half and by all of the path's length,
         on both sides, in the first two coordinates), each scored by its predicted distance to the goal plus
         ``protect_weight`` times the predicted change of the protected spaces; the best is returned."""
+        if not np.any(self._disturbance(act, a[None, :], protect) > 0.0):
+            return a
         sp = self.models.spaces[space]
         now, g = sp.normalise(act.state[space]), sp.normalise(goal)
-        candidates = [(a, prop.predicted)]
+        actions, dist = [a], [prop.predicted]
         if now.size >= 2 and np.all(np.isfinite(now)):
             d = g - now
             perp = np.zeros_like(d)
             perp[0], perp[1] = -d[1], d[0]
             for f in (0.5, -0.5, 1.0, -1.0):
-                w = np.clip(now + 0.5 * d + f * perp, 0.0, 1.0)
-                wp = self.propose(prop.model, act, sp.denormalise(w), direct_only=True)
+                wp = self.propose(prop.model, act, sp.denormalise(np.clip(now + 0.5 * d + f * perp, 0.0, 1.0)),
+                                  direct_only=True)
                 if wp is not None:
-                    aw = act.env.action_space.denormalise(wp.input)
-                    moved = self.predict_change(space, act, aw)
-                    after = now + (moved if moved is not None else 0.0)
-                    candidates.append((aw, float(np.linalg.norm(after - g))))
-        best, best_cost = a, np.inf
-        for cand, dist in candidates:
-            cost = dist + self.p.protect_weight * sum(
-                float(np.linalg.norm(c)) for c in (self.predict_change(k, act, cand) for k in protect) if c is not None)
-            if cost < best_cost:
-                best, best_cost = cand, cost
-        return best
+                    actions.append(act.env.action_space.denormalise(wp.input))
+                    dist.append(np.nan)
+        actions = np.asarray(actions)
+        moved = self.predict_change(space, act, actions[1:])
+        after = now[None, :] + (moved if moved is not None else 0.0)
+        dist = np.concatenate([dist[:1], np.linalg.norm(after - g, axis=1)])
+        cost = dist + self.p.protect_weight * self._disturbance(act, actions, protect, tolerance=0.0)
+        return actions[int(np.argmin(cost))]
 
-    def predict_change(self, space: str, act: Actuator, a: np.ndarray, depth: int = 0) -> np.ndarray | None:
-        """The change of ``space`` (normalised) that the models predict for the primitive ``a`` from the current
-        state (their best guess, also where their data are sparse): through its most competent model whose
-        input is the primitive or a space predicted the same way; None when no model can tell."""
-        if depth > len(self.models.spaces):
+    def _disturbance(self, act: Actuator, actions: np.ndarray, protect: tuple[str, ...], tolerance=None) -> np.ndarray:
+        """Summed predicted change (norm, normalised) of the ``protect`` spaces for each primitive; with the
+        default tolerance, only changes of more than ``change_tolerance`` in some coordinate count."""
+        tol = self.p.change_tolerance if tolerance is None else tolerance
+        total = np.zeros(len(actions))
+        for k in protect:
+            c = self.predict_change(k, act, actions)
+            if c is not None:
+                total += np.where(np.max(np.abs(c), axis=1) > tol, np.linalg.norm(c, axis=1), 0.0)
+        return total
+
+    def predict_change(self, space: str, act: Actuator, actions: np.ndarray, depth: int = 0) -> np.ndarray | None:
+        """The change of ``space`` (normalised, (m, dim)) that the models predict for each primitive of
+        ``actions`` (m, p) from the current state (their best guess, also where their data are sparse):
+        through its most competent model whose input is the primitive or a space predicted the same way;
+        None when no model can tell."""
+        if depth > len(self.models.spaces) or not len(actions):
             return None
         ms = self.models
         sp = ms.spaces[space]
@@ -192,16 +204,17 @@ class Planner:
                 continue
             s = context_now(ms, spec, act.state, act.context)
             if spec.input == ACTIONS:
-                c = act.env.action_space.normalise(a)
+                c = act.env.action_space.normalise(actions)
             else:
-                dc = self.predict_change(spec.input, act, a, depth + 1)
+                dc = self.predict_change(spec.input, act, actions, depth + 1)
                 if dc is None:
                     continue
-                c = dc if spec.relative else ms.spaces[spec.input].normalise(act.state[spec.input]) + dc
+                c = dc if spec.relative else ms.spaces[spec.input].normalise(act.state[spec.input])[None, :] + dc
             if not (np.all(np.isfinite(s)) and np.all(np.isfinite(c))):
                 continue
-            pred = data.predict(np.concatenate([s, c])[None, :], self.p.neighbours, self.p.ridge)[0][0]
-            return pred if spec.relative else pred - sp.normalise(act.state[space])
+            pred = data.predict(np.concatenate([np.broadcast_to(s, (len(c), s.size)), c], axis=1),
+                                self.p.neighbours, self.p.ridge)[0]
+            return pred if spec.relative else pred - sp.normalise(act.state[space])[None, :]
         return None
 
     def _perturb(self, action_space, a: np.ndarray) -> np.ndarray:

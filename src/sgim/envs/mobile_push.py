@@ -42,12 +42,19 @@ Reset schedule (the world persists)
     served ``reset_every`` unseeded resets.
 
 Outcome spaces (at the end of the episode)
-    ================ === ======================================================
-    robot              2  robot position, in [0, width] x [0, height]
-    cylinder<i>        2  cylinder i's position, same box
-    cylinder<i>_rel    2  cylinder i minus robot, in [-width, width] x [-height, height]
-    button             1  1 while a cylinder covers the button, else 0
-    ================ === ======================================================
+    ======================= === ===============================================
+    robot                     2  robot position, in [0, width] x [0, height]
+    cylinder<i>               2  cylinder i's position, same box
+    cylinder<i>_rel           2  cylinder i minus robot, in [-width, width] x [-height, height]
+    button                    1  1 while a cylinder covers the button, else 0
+    cylinder<i>_rel_cylinder<j>  2  cylinder i minus cylinder j (i < j: one per pair, the other
+                                  direction is its negation), same box as _rel
+    cylinder<i>_rel_button    2  cylinder i minus the button, same box
+    ======================= === ===============================================
+
+    The last two kinds are the third level ("push green objects with other
+    objects"): where one object is relative to the object or the place it
+    is pushed against, as ``cylinder<i>_rel`` is for the robot.
 
     ``changed[k]``: the outcome differs from its value at the last reset (the
     start of the episode, not the creation of the world) by more than
@@ -61,7 +68,8 @@ Context spaces (returned by ``reset``)
 
 Ground truth hierarchy (documentation only; the learner is never told)
     wheel command -> robot -> cylinder<i> (pushed by the robot) -> another
-    cylinder, or the button (pushed with a cylinder).
+    cylinder, or the button (pushed with a cylinder); each relative space
+    moves with the two things it relates.
 """
 
 from __future__ import annotations
@@ -142,6 +150,13 @@ class MobilePush(Environment):
             spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel",
                                        description=f"cylinder {i} position minus robot position"))
         spaces.append(OutcomeSpace([0.0], [1.0], name="button", description="1 while a cylinder covers the button"))
+        for i in range(1, self.n_cyl + 1):
+            for j in range(i + 1, self.n_cyl + 1):
+                spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel_cylinder{j}",
+                                           description=f"cylinder {i} position minus cylinder {j} position"))
+        for i in range(1, self.n_cyl + 1):
+            spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel_button",
+                                       description=f"cylinder {i} position minus the button"))
         self.outcome_spaces = {s.name: s for s in spaces}
         ctx = []
         for kind, n, (_, r_hi) in (("cylinder", self.n_cyl, p["cylinder_radius"]),
@@ -225,6 +240,11 @@ class MobilePush(Environment):
             out[f"cylinder{i + 1}"] = w.cylinders[i].copy()
             out[f"cylinder{i + 1}_rel"] = w.cylinders[i] - w.robot
         out["button"] = np.array([float(self.pressed(w))])
+        for i in range(self.n_cyl):
+            for j in range(i + 1, self.n_cyl):
+                out[f"cylinder{i + 1}_rel_cylinder{j + 1}"] = w.cylinders[i] - w.cylinders[j]
+        for i in range(self.n_cyl):
+            out[f"cylinder{i + 1}_rel_button"] = w.cylinders[i] - self.button
         return out
 
     def pressed(self, w: World | None = None) -> bool:
@@ -267,7 +287,8 @@ class MobilePush(Environment):
         cylinder<i>: get behind cylinder i (around it) and push it towards a random point, each push
         chosen among candidate commands by its simulated result; cylinder<i>_rel: drive the robot to
         ``c_i - rel`` for a random relative position ``rel``; button: push the cylinder nearest to it
-        onto it.
+        onto it; cylinder<i>_rel_cylinder<j>, cylinder<i>_rel_button: push cylinder i to a random free
+        point beside cylinder j (or the button).
         """
         from .push_solver import PushSolver
 

@@ -35,6 +35,9 @@ into ``substeps`` physics steps each.  At its end every body is put at rest
 (static friction of the floor), and a body that the solver squeezed past a
 wall is put back at the wall.  Unobstructed, one primitive moves the robot by
 ``speed * duration * a`` (less the acceleration lag, under 0.5 u by default).
+While braking, the simulation stops early once a control step leaves every
+body exactly where and as fast as the previous one (a fixed point of the
+deterministic step: the rest of the steps would change nothing).
 """
 
 from __future__ import annotations
@@ -115,7 +118,8 @@ class Physics:
         if log:
             path_r, path_c = [np.array(world.robot, float)], [np.array(world.cylinders, float)]
         control.velocity = (float(self.speed * command[0]), float(self.speed * command[1]))
-        for k in range(self.drive_steps + self.settle_steps):
+        steps, last = self.drive_steps + self.settle_steps, None
+        for k in range(steps):
             if k == self.drive_steps:
                 control.velocity = (0.0, 0.0)
             for _ in range(self.substeps):
@@ -123,6 +127,15 @@ class Physics:
             if log:
                 path_r.append(np.array(robot.position))
                 path_c.append(np.array([b.position for b in bodies]).reshape(-1, 2))
+            if k >= self.drive_steps:
+                now = (robot.position, robot.velocity, *[(b.position, b.velocity, b.angle, b.angular_velocity)
+                                                        for b in bodies])
+                if now == last:
+                    if log:
+                        path_r += [path_r[-1]] * (steps - 1 - k)
+                        path_c += [path_c[-1]] * (steps - 1 - k)
+                    break
+                last = now
         out = world.copy()
         out.robot = self._inside(np.array(robot.position), self.robot_radius)
         if bodies:

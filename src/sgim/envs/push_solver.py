@@ -11,6 +11,8 @@ same world reproduces the simulation exactly).  Plans stop at
   within ``clear`` of a disc to avoid (a fixed obstacle, or the cylinder to be
   pushed); then w is the point at ``1.1 * clear`` from the disc's centre on
   the path's side;
+* cylinder i next to cylinder j or the button: push it to a random free
+  point 0 to 100 u beyond touching distance of it;
 * push cylinder i to t: get to ``c_i - u (robot_radius + r_i + 4)``, u the
   direction of ``t - c_i`` or, when the robot has no room there (a wall, an
   obstacle), the nearest of ``DIRECTIONS`` around it that has; then among the commands ``m * rot(u, phi) /
@@ -52,6 +54,18 @@ class PushSolver:
             i = int(np.argmin(np.linalg.norm(world.cylinders - self.env.button, axis=1)))
             self.target = np.ones(1)
             self.push(world, i, self.env.button, plan, done=self.env.pressed)
+        elif "_rel_" in space:
+            i = int(space[len("cylinder"): space.index("_rel_")]) - 1
+            other = space[space.index("_rel_") + len("_rel_"):]
+            if other == "button":
+                anchor, r_other = self.env.button, 0.0
+            else:
+                j = int(other[len("cylinder"):]) - 1
+                anchor, r_other = world.cylinders[j], world.cylinder_radius[j]
+            r = world.cylinder_radius[i]
+            target = self.point_near(world, anchor, r, r + r_other + self.env.gap, rng)
+            self.target = target - anchor
+            self.push(world, i, target, plan)
         elif space.endswith("_rel"):
             i = int(space[len("cylinder"):-len("_rel")]) - 1
             c, r = world.cylinders[i], world.cylinder_radius[i]
@@ -87,6 +101,18 @@ class PushSolver:
                     np.linalg.norm(p - o) >= clear for o, clear in self.obstacles(world)):
                 return p
         return world.robot.copy()
+
+    def point_near(self, world: World, anchor: np.ndarray, r: float, near: float, rng: np.random.Generator) -> np.ndarray:
+        """A free centre for a disc of radius r at a random offset from ``anchor``, at distance ``near`` to
+        ``near + 100`` (inside the walls, clear of the fixed obstacles)."""
+        lo, hi = r + self.env.gap, self.size - r - self.env.gap
+        for _ in range(1000):
+            t, d = 2 * np.pi * rng.random(), near + 100.0 * rng.random()
+            p = anchor + d * np.array([np.cos(t), np.sin(t)])
+            if np.all(p >= lo) and np.all(p <= hi) and all(
+                    np.linalg.norm(p - c) >= r + ro + self.env.gap for c, ro in zip(world.obstacles, world.obstacle_radius)):
+                return p
+        return self.free_point(world, r, rng)
 
     def push_direction(self, world: World, c: np.ndarray, r: float, target: np.ndarray):
         """(u, behind): the push direction nearest to c -> target (of ``DIRECTIONS`` around it) with room for

@@ -53,9 +53,9 @@ class NNIndex:
         self.points[self.n: self.n + m] = points
         self.ids[self.n: self.n + m] = ids
         n_tree = self.n_tree   # the rebuilds m calls of add would make: the tree ends over the points of the last
-        for n in range(self.n + 1, self.n + m + 1):
-            if self._rebuild_due(n, n_tree):
-                n_tree = n
+        due = self._next_rebuild(n_tree)
+        while due <= self.n + m:
+            n_tree, due = due, self._next_rebuild(due)
         self.n += m
         if n_tree != self.n_tree:
             self.n_tree = n_tree
@@ -66,6 +66,18 @@ class NNIndex:
         ``max(min_buffer, 2 sqrt(n))``."""
         return n - n_tree > max(self.min_buffer, 2.0 * math.sqrt(n))
 
+    def _next_rebuild(self, n_tree: int) -> int:
+        """The smallest size n at which the tree over ``n_tree`` points is rebuilt: both ``n - n_tree > min_buffer``
+        and ``n - 2 sqrt(n) > n_tree`` (that is ``n > (1 + sqrt(n_tree + 1))^2``) hold from a threshold on, so
+        the first n is the larger threshold, checked exactly against :meth:`_rebuild_due`."""
+        root = 1.0 + math.sqrt(n_tree + 1.0)
+        n = max(n_tree + self.min_buffer + 1, int(root * root) + 1)
+        while n > n_tree + 1 and self._rebuild_due(n - 1, n_tree):
+            n -= 1
+        while not self._rebuild_due(n, n_tree):
+            n += 1
+        return n
+
     def _maybe_rebuild(self) -> None:
         if self._rebuild_due(self.n, self.n_tree):
             self.n_tree = self.n
@@ -73,6 +85,11 @@ class NNIndex:
 
     def _build_tree(self) -> None:
         self.tree = cKDTree(self.points[: self.n_tree], balanced_tree=False, compact_nodes=False) if self.n_tree else None
+
+    def rebuild(self) -> None:
+        """Build the tree over every point now (no buffer until the next adds): for an index filled at once."""
+        self.n_tree = self.n
+        self._build_tree()
 
     def _checkpoint_restore(self) -> None:
         """After a checkpoint is loaded: the same tree over the same first ``n_tree`` points."""
