@@ -123,3 +123,15 @@ def test_rebuild_puts_every_point_in_the_tree_and_a_checkpoint_keeps_it():
     np.testing.assert_allclose(before[0], after[0]) and np.testing.assert_array_equal(before[1], after[1])
     restored = ck.decode(*ck.encode(index))
     assert restored.n_tree == 300 and all(np.array_equal(a, b) for a, b in zip(restored.query(q, 4), after))
+
+
+def test_add_many_whole_builds_one_tree_over_every_point():
+    rng = np.random.default_rng(5)
+    pts = rng.random((400, 2))
+    whole, late = NNIndex(2), NNIndex(2)
+    whole.add_many(pts, np.arange(400), whole=True)
+    late.add_many(pts, np.arange(400))
+    late.rebuild()
+    assert whole.n_tree == late.n_tree == 400
+    q = rng.random((5, 2))
+    assert all(np.array_equal(a, b) for a, b in zip(whole.query(q, 3), late.query(q, 3)))

@@ -144,6 +144,11 @@ class ModelData:
         m = int(train.sum())
         self.total += int(changed.sum())
         self.added += m
+        if self.n == 0 and m > self.max_data + max(1, self.max_data // 10):   # a first fill: what the trim keeps
+            pos = np.flatnonzero(train)
+            keep = np.union1d(pos[-self.max_data:], np.flatnonzero(changed)[-self.max_data:])
+            train = np.zeros_like(train)
+            train[keep] = True
         self._append(np.concatenate([S[train], C[train]], axis=1), Y[train], new[train], changed[train])
         recent = self.n - self.max_data                    # the points before this one are not the newest
         if recent > max(1, self.max_data // 10):
@@ -189,9 +194,7 @@ class ModelData:
 
     @staticmethod
     def _index_add(index: NNIndex, points: np.ndarray, ids: np.ndarray) -> None:
-        index.add_many(points, ids)
-        if len(ids) > index.min_buffer:
-            index.rebuild()                             # filled at once: one tree over all, no buffer
+        index.add_many(points, ids, whole=len(ids) > index.min_buffer)   # filled at once: one tree over all
 
     def _rebuild(self, keep: np.ndarray) -> None:
         X, Y, rows, changed = self.X[keep], self.Y[keep], self.rows[keep], self.changed[keep]

@@ -71,7 +71,6 @@ from __future__ import annotations
 import numpy as np
 
 from .data import ModelData
-from .hierarchy import moved_by
 from .models import ACTIONS, ModelSpec, forward_errors, model_competence, test_rows
 from .params import COMMAND_TOLERANCE
 
@@ -244,28 +243,34 @@ class Analysis:
         self.models.event(episode, "dropped", m, reason=reason)
 
     # ------------------------------------------------------------ refinement
-    def with_context(self, spec: ModelSpec, competence: float, budget: list[int]):
-        """Greedy context search from ``spec``: the best variant with one more context space, repeated while
-        it improves by ``context_gain`` or reaches ``keep_competence`` (up to ``max_context``).  Returns
-        (spec, competence, data) or None."""
+    def with_context(self, starts: list[tuple[ModelSpec, float]], budget: list[int], form: bool = False):
+        """Greedy context search from the specs ``starts`` (with their competences): the best variant of any of
+        them with one more context space, then of that one, while it improves by ``context_gain`` or reaches
+        ``keep_competence`` (up to ``max_context``); with ``form``, variants are compared by
+        :meth:`form_score`.  Returns (spec, competence, data) or None."""
         ms, p = self.models, self.p
+        rank = (lambda sp, c: self.form_score(sp, c)) if form else (lambda sp, c: c)
         best = None
-        current, comp = spec, competence
-        while len(current.context) < p.max_context and budget[0] > 0:
+        current = starts
+        while budget[0] > 0 and current and len(current[0][0].context) < p.max_context:
             step = None
-            for c in ms.context_candidates(current):
-                if budget[0] <= 0:
-                    break
-                cand = current.with_context(c)
-                if not ms.acyclic_with(cand):
-                    continue
-                got = self.score(cand, budget)
-                if got is not None and (step is None or got[0] > step[1]):
-                    step = (cand, got[0], got[1])
-            if step is None or not (step[1] >= comp + p.context_gain or comp < p.keep_competence <= step[1]):
+            for spec, _ in current:
+                for c in ms.context_candidates(spec):
+                    if budget[0] <= 0:
+                        break
+                    cand = spec.with_context(c)
+                    if not ms.acyclic_with(cand):
+                        continue
+                    got = self.score(cand, budget)
+                    if got is not None and (step is None or rank(cand, got[0]) > rank(step[0], step[1])):
+                        step = (cand, got[0], got[1])
+            now = max(rank(sp, c) for sp, c in current)
+            comp = max(c for _, c in current)
+            if step is None or not (rank(step[0], step[1]) >= now + p.context_gain
+                                    or comp < p.keep_competence <= step[1]):
                 break
             best = step
-            current, comp = step[0], step[1]
+            current = [(step[0], step[1])]
         return best
 
     def _refine(self, episode: int, budget: list[int]) -> None:
@@ -276,7 +281,7 @@ class Analysis:
             if len(m.spec.context) >= p.max_context or m.data.total < p.retry_growth * max(m.refined_at, 1):
                 continue
             m.refined_at = m.data.total
-            found = self.with_context(m.spec, m.competence, budget)
+            found = self.with_context([(m.spec, m.competence)], budget)
             if found is not None and found[1] >= m.competence + p.context_gain:
                 spec, comp, data = found
                 m.active = False
@@ -299,7 +304,8 @@ class Analysis:
         return [pairs[int(t)] for t in order]
 
     def _candidate(self, i: str, j: str, budget: list[int]):
-        """The best candidate model j <- i: (spec, competence, data), or None when none could be scored."""
+        """The best candidate model j <- i: (spec, competence, data); None when none could be scored or the pair is
+        not worth a model (its input mirrors the output, or is not commandable, on the pair's data)."""
         scored = []
         for relative in (True, False):
             spec = ModelSpec(i, j, (), relative)
@@ -309,13 +315,31 @@ class Analysis:
                     scored.append((spec, got[0], got[1]))
         if not scored:
             return None
-        scored.sort(key=lambda t: -self.form_score(t[0], t[1]))
-        best = scored[0]
+        if i != ACTIONS and (self.mirrors(i, scored[0][2]) or self.commandable(i, scored[0][2]) < self.p.commandable):
+            return None
+        best = max(scored, key=lambda t: self.form_score(t[0], t[1]))
         if best[1] < self.p.keep_competence and self.p.max_context > 0:
-            found = [f for f in (self.with_context(sp, c, budget) for sp, c, _ in scored) if f is not None]
-            if found:
-                best = max(found, key=lambda t: self.form_score(t[0], t[1]))
+            found = self.with_context([(sp, c) for sp, c, _ in scored], budget, form=True)
+            if found is not None:
+                best = found
         return best
+
+    def mirrors(self, space: str, data: ModelData) -> bool:
+        """Whether the input ``space`` of ``data``'s candidate is a view of its output: on the candidate's test rows
+        a linear map of the output's change predicts the input's change within ``COMMAND_TOLERANCE`` of its size
+        at ``commandable`` of them (robot and cylinder1_rel = cylinder1 - robot while cylinder 1 stays put,
+        cylinder1 and cylinder1_rel_button = cylinder1 - button): a mirror moves because the output moves."""
+        store, j = self.models.store, data.spec.output
+        rows = test_rows(data, self.p.window)
+        di = (store.after[space][rows] - store.before[space][rows]) / self.models.spaces[space].range
+        dj = (store.after[j][rows] - store.before[j][rows]) / self.models.spaces[j].range
+        ok = np.isfinite(di).all(axis=1) & np.isfinite(dj).all(axis=1)
+        if ok.sum() < 2:
+            return False
+        A = np.concatenate([dj[ok], np.ones((int(ok.sum()), 1))], axis=1)
+        fit = A @ np.linalg.lstsq(A, di[ok], rcond=None)[0]
+        close = np.linalg.norm(fit - di[ok], axis=1) <= COMMAND_TOLERANCE * np.linalg.norm(di[ok], axis=1)
+        return float(close.sum()) >= self.p.commandable * len(rows)
 
     def _discover(self, learner, episode: int, changed: list[str], budget: list[int]) -> None:
         p = self.p
@@ -332,33 +356,41 @@ class Analysis:
             if found is not None and found[1] >= p.keep_competence:
                 candidates.append(found)
         candidates.sort(key=lambda t: -(self.form_score(t[0], t[1]) - p.context_gain * len(t[0].context)))
+        explained: dict[str, float] = {}
         for spec, comp, data in candidates:
-            if self._keeps(spec, comp, data):
+            if self._keeps(spec, comp, data, explained):
                 m = self.models.add(spec, data, comp, episode)
                 self.models.event(episode, "discovered", m)
                 learner.add_task(spec.output)
+                explained.clear()
 
-    def _keeps(self, spec: ModelSpec, comp: float, data: ModelData) -> bool:
-        """Whether a scored candidate is kept (see the module docstring): acyclic, new or better, commandable,
-        not an alias."""
+    def _keeps(self, spec: ModelSpec, comp: float, data: ModelData, explained: dict) -> bool:
+        """Whether a scored candidate is kept (see the module docstring): acyclic, new or better, not an alias."""
         ms, p = self.models, self.p
         i, j = spec.input, spec.output
         if not ms.acyclic_with(spec):
             return False
+
+        def known(k: str) -> float:
+            if k not in explained:
+                explained[k] = self.explained(k)
+            return explained[k]
+
         score = comp - p.context_gain * len(spec.context)
+        rows = test_rows(data, p.window)
         others = ms.models_of(j)
         if others and self.novelty(data, others) < p.novelty:
-            rows = test_rows(data, p.window)
-            better = (i != ACTIONS and self.explained(i) > self.explained(j)
+            better = (i != ACTIONS and known(i) > known(j)
                       and all(score >= self.cross(o, rows) + p.context_gain for o in others))
             if not better:
                 return False
-        if i != ACTIONS and self.commandable(i, data) < p.commandable:
-            return False
-        for k in moved_by([m.spec for m in ms.active()], i) - {j}:
-            twin = ModelData(ModelSpec(k, j, spec.context, spec.relative), p.max_data).refresh(ms.store)
-            if len(twin) > 1 and self.cross(_Scored(twin), test_rows(data, p.window)) >= score - p.context_gain:
-                return False
+        if i == ACTIONS:
+            return True
+        for k in ms.controllable:
+            if k not in (i, j) and known(k) > known(i):
+                twin = ModelData(ModelSpec(k, j, spec.context, spec.relative), p.max_data).refresh(ms.store)
+                if len(twin) > 1 and self.cross(_Scored(twin), rows) >= score - p.context_gain:
+                    return False
         return True
 
 

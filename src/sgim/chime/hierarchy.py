@@ -53,9 +53,3 @@ def levels(graph_edges, nodes) -> dict[str, int]:
         for a, b in graph_edges:
             level[a] = max(level.get(a, 0), level.get(b, 0) + 1)
     return level
-
-
-def moved_by(specs, space: str) -> set[str]:
-    """The observables whose change moves ``space``: the inputs of its models (``space`` moves because they
-    move, e.g. ``cylinder1_rel <- robot``)."""
-    return {s.input for s in specs if s.output == space and s.input != ACTIONS}

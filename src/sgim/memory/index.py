@@ -41,9 +41,10 @@ class NNIndex:
         self.n += 1
         self._maybe_rebuild()
 
-    def add_many(self, points: np.ndarray, ids: np.ndarray) -> None:
+    def add_many(self, points: np.ndarray, ids: np.ndarray, whole: bool = False) -> None:
         """Add the rows of ``points`` (m, dim) with their ``ids`` (m,), in order: the same index as m calls of
-        :meth:`add` (the tree over the same first points), built at most once."""
+        :meth:`add` (the tree over the same first points), built at most once; with ``whole``, the tree is
+        built over every point (as :meth:`rebuild` after the adds)."""
         m = len(ids)
         capacity = len(self.ids)
         while self.n + m > capacity:
@@ -54,9 +55,10 @@ class NNIndex:
         self.ids[self.n: self.n + m] = ids
         n_tree = self.n_tree   # the rebuilds m calls of add would make: the tree ends over the points of the last
         due = self._next_rebuild(n_tree)
-        while due <= self.n + m:
+        while due <= self.n + m and not whole:
             n_tree, due = due, self._next_rebuild(due)
         self.n += m
+        n_tree = self.n if whole else n_tree
         if n_tree != self.n_tree:
             self.n_tree = n_tree
             self._build_tree()
