@@ -82,7 +82,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.observables": _p([], "observable spaces CHIME may model (as outputs, inputs and start contexts); [] = all of the env's"),
     "chime.max_context": _p(2, "most context spaces of one model", _at_least(0)),
     "chime.max_plan_length": _p(10, "most primitives of one CHIME plan (an episode)", _at_least(1)),
-    "chime.subgoal_steps": _p(3, "most planning steps spent on one subgoal (an input or a context to reach)", _at_least(1)),
+    "chime.subgoal_steps": _p(6, "most planning steps spent on one subgoal (a context to reach before a step)", _at_least(1)),
     "chime.random_length": _p(2, "action-space exploration runs n ~ U{1..this} random primitives", _at_least(1)),
     "chime.neighbours": _p(16, "k nearest data points of the local linear forward model", _at_least(2)),
     "chime.ridge": _p(0.001, "ridge penalty on the slopes of the local linear fits", _at_least(0.0)),

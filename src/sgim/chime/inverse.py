@@ -28,11 +28,16 @@ cached until the data have grown by a tenth):
   spaces that are observables with models and that can be reached *without
   disturbing the output* (the output changed in less than ``disturbance`` of
   the transitions that changed the context space), the data points whose
-  output is nearest y* among those matching the other context spaces give a
-  context to reach first; the one with the least predicted distance times
-  ``gamma^(1 + n)`` is proposed, n the steps its context is away (its
-  distance over the typical one-step change of that space), so a context
-  nearby is preferred to a far one, which may not be reachable at all.
+  output is nearest y* among those matching the other context spaces (the
+  ``VIA k`` nearest) give a context to reach first; the one with the least
+  predicted distance times ``gamma^(1 + n + m)`` is proposed, n the steps
+  its context is away (its distance over the typical one-step change of that
+  space) and m the steps between where the output was when the data point
+  was recorded and where it is now (the same measure in the output's space):
+  a context nearby, recorded in a situation like the current one, is
+  preferred to a far one, which may not be reachable at all (behind an
+  object at a wall is out of the world); a context the plan failed to reach
+  is not proposed again in that plan.
 
 A proposal's score is its predicted distance to the goal plus the local
 noise of the fit that predicts it, times ``gamma`` for a direct step (the
@@ -48,6 +53,7 @@ import numpy as np
 from .models import local_linear, started
 
 CHECKED = 3   # direct candidates checked with a fit around themselves
+VIA = 4       # contexts to reach: the VIA * k data points whose output is nearest the target
 
 
 @dataclass
@@ -60,6 +66,7 @@ class Proposal:
     score: float
     input: np.ndarray
     context_goal: dict | None = None
+    source: int = -1          # the data point whose context is to be reached (a step through a context)
 
 
 def context_now(models, spec, state: dict, context: dict) -> np.ndarray:
@@ -74,7 +81,8 @@ def context_now(models, spec, state: dict, context: dict) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_only: bool = False):
+def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_only: bool = False,
+            failed: set = frozenset()):
     """The best-scored step of ``model`` towards the raw ``goal`` of its output among those predicting progress
     (see the module docstring), or None."""
     spec, data = model.spec, model.data
@@ -98,7 +106,7 @@ def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_
         return None
     found = [_direct(models, model, s, y_star, targets)]
     if not direct_only:
-        found.append(_via_context(models, model, s, y_star, targets))
+        found.append(_via_context(models, model, s, y_star, targets, failed, now))
     found = [f for f in found if f is not None and f.predicted < d_now]
     return min(found, key=lambda f: f.score) if found else None
 
@@ -152,7 +160,7 @@ def _checked(model, data, s: np.ndarray, c: np.ndarray, y_star: np.ndarray, p) -
     return Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c1[j])
 
 
-def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> Proposal | None:
+def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list, failed, now: np.ndarray) -> Proposal | None:
     p, data, spec = models.params, model.data, model.spec
     dims = models.context_dims(spec)
     reach = {name: sl for name, sl in dims.items()
@@ -161,6 +169,7 @@ def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list
     if not reach:
         return None
     S, Y = data.S, data.Y
+    out = models.spaces[spec.output]
     gap = S - s[None, :]
     reachable = np.zeros(S.shape[1], dtype=bool)
     for sl in reach.values():
@@ -169,19 +178,23 @@ def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list
     ok = np.sqrt((gap[:, fixed] ** 2).sum(axis=1)) <= p.context_tolerance if fixed.any() else np.ones(len(S), bool)
     far = np.sqrt((gap[:, reachable] ** 2).sum(axis=1)) > p.context_tolerance
     idx = np.flatnonzero(ok & far)
+    if failed:
+        idx = idx[~np.isin(idx, [i for m, i in failed if m == model.id])]
     if not idx.size:
         return None
     steps = sum(np.ceil(np.linalg.norm(gap[idx, sl], axis=1) / models.step_size(started(name)))
                 for name, sl in reach.items())
     best = None
     for t in targets:
-        order = np.argsort(np.linalg.norm(Y[idx] - t[None, :], axis=1), kind="stable")[: p.neighbours]
+        order = np.argsort(np.linalg.norm(Y[idx] - t[None, :], axis=1), kind="stable")[: VIA * p.neighbours]
         top = idx[order]
         predicted = np.linalg.norm(Y[top] - y_star[None, :], axis=1) + data.fits(top, p.neighbours, p.ridge)["noise"]
-        score = predicted * p.gamma ** (1.0 + steps[order])
+        then = out.normalise(models.store.before[spec.output][data.rows[top]])
+        away = np.nan_to_num(np.linalg.norm(then - out.normalise(now)[None, :], axis=1) / models.step_size(spec.output))
+        score = predicted * p.gamma ** (1.0 + steps[order] + away)
         j = int(np.argmin(score))
         if best is None or score[j] < best.score:
             i = int(top[j])
             goals = {started(name): models.spaces[started(name)].denormalise(S[i, sl]) for name, sl in reach.items()}
-            best = Proposal(model, float(predicted[j]), float(score[j]), data.C[i], context_goal=goals)
+            best = Proposal(model, float(predicted[j]), float(score[j]), data.C[i], context_goal=goals, source=i)
     return best

@@ -15,7 +15,9 @@ A step through a context ("go behind the object, then push") first reaches
 each context of the proposal (a subgoal, at most ``subgoal_steps`` steps,
 *protecting* the output), then plans the step again directly from the
 context actually reached (the push from where the robot is, not the one
-recorded); without a trusted direct step it plans again from scratch.
+recorded); without a trusted direct step it plans again from scratch.  A
+context not reached within ``context_tolerance`` is not proposed again in
+the plan (behind an object at a wall is out of the world).
 
 A model's input is applied in one step (a model maps one primitive's
 change).  While a context is being reached the output must stay put: a
@@ -81,6 +83,7 @@ class Planner:
         self.p = models.params
         self.rng = rng
         self.noise = float(noise)
+        self.failed: set[tuple[int, int]] = set()   # (model, data point) whose context this plan failed to reach
 
     # -------------------------------------------------------------- reaching
     def reach(self, act: Actuator, space: str, goal: np.ndarray, depth: int = 0, steps: int | None = None,
@@ -102,6 +105,8 @@ class Planner:
                 for name, target in best.context_goal.items():
                     self.reach(act, name, target, depth + 1, steps=self.p.subgoal_steps, protect=protect + (space,))
                     self._trace("context", name, float(np.linalg.norm(np.asarray(act.state[name]) - target)))
+                    if normalised_distance(self.models.spaces[name], target, act.state[name]) > self.p.context_tolerance:
+                        self.failed.add((best.model.id, best.source))
                 best = self.propose(best.model, act, goal, direct_only=True)
             if best is not None:
                 self.apply(act, best, space, goal, depth, protect)
@@ -114,7 +119,7 @@ class Planner:
                 return
 
     def propose(self, model, act: Actuator, goal: np.ndarray, direct_only: bool = False) -> Proposal | None:
-        return propose(self.models, model, act.state, act.context, goal, direct_only)
+        return propose(self.models, model, act.state, act.context, goal, direct_only, self.failed)
 
     def best_proposal(self, space: str, act: Actuator, goal: np.ndarray, within: float = np.inf) -> Proposal | None:
         """The best-scored proposal of the models of ``space`` among those predicting a distance below ``within``."""
