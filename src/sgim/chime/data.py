@@ -192,6 +192,11 @@ class ModelData:
         cols["count"][n + 1: n + m + 1] = cols["count"][n] + np.cumsum(changed)
         self.n += m
 
+    def settle(self) -> None:
+        """Build the neighbour index's tree over every point (before an analysis queries all the test rows)."""
+        if self.index is not None and self.index.n > self.index.n_tree:
+            self.index.rebuild()
+
     @staticmethod
     def _index_add(index: NNIndex, points: np.ndarray, ids: np.ndarray) -> None:
         index.add_many(points, ids, whole=len(ids) > index.min_buffer)   # filled at once: one tree over all

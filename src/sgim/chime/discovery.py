@@ -20,9 +20,11 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
    context is preferred at equal fit).
 4. *Refine* ("if the new data contradict previous data, add context
    spaces"): every model whose data have grown by ``retry_growth`` since it
-   last tried tries each candidate context space (and one more once it has
-   one, up to ``max_context``); the best variant replaces it when its
-   competence is higher by ``context_gain``.
+   last tried tries candidate context spaces (and one more once it has one,
+   up to ``max_context``); the best variant replaces it when its competence
+   is higher by ``context_gain``.  A context search scores in full the
+   ``SCREENED`` candidate contexts that best explain the model's
+   leave-one-out residuals (:meth:`Analysis.screened`), not all of them.
 5. *Discover*: for each observable space Omega_j that changed since the last
    analysis and each controllable C_i (primitives or a controllable space,
    never Omega_j, never closing a cycle of H), the candidate models
@@ -71,8 +73,12 @@ from __future__ import annotations
 import numpy as np
 
 from .data import ModelData
-from .models import ACTIONS, ModelSpec, forward_errors, model_competence, test_rows
+from .models import ACTIONS, ModelSpec, context_value, forward_errors, forward_residuals, model_competence, test_rows
 from .params import COMMAND_TOLERANCE
+
+SCREENED = 3   # context spaces scored in full at each step of a context search, after the screen
+SCREEN_K = 5   # test rows whose residuals predict a row's in the screen
+SCREEN_ROWS = 100   # the newest test rows the screen uses
 
 
 class Analysis:
@@ -82,6 +88,7 @@ class Analysis:
         self.models = models
         self.tried: dict[tuple[str, str], int] = {}
         self.last_row = 0
+        self._residuals: dict[int, tuple] = {}   # (data, its leave-one-out residuals on its test rows), in an analysis
 
     @property
     def p(self):
@@ -93,7 +100,9 @@ class Analysis:
         self.last_row = store.n
         budget = [self.p.candidates]
         ms.forget()
+        self._residuals = {}
         for m in ms.active():
+            m.data.settle()
             m.competence = self.competence(m.data)
             m.best = max(m.best, m.competence)
             m.history.append((episode, m.competence))
@@ -101,6 +110,7 @@ class Analysis:
         self._drop(episode)
         self._refine(episode, budget)
         self._discover(learner, episode, changed, budget)
+        self._residuals = {}
 
     # ------------------------------------------------------------ measures
     def competence(self, data: ModelData, explained: bool = False):
@@ -110,7 +120,7 @@ class Analysis:
         if len(data) < 2:
             return (0.0, 0.0) if explained else 0.0
         rows = test_rows(data, self.p.window)
-        e = self.errors(data, rows).mean()
+        e = self._errors_at_test_rows(data, rows).mean()
         comp = float(model_competence(e, self.p.slope))
         if not explained:
             return comp
@@ -130,6 +140,18 @@ class Analysis:
 
     def errors(self, data: ModelData, rows: np.ndarray) -> np.ndarray:
         return forward_errors(self.models.store, data, rows, self.p.neighbours, self.p.ridge)
+
+    def residuals(self, data: ModelData) -> np.ndarray:
+        """The leave-one-out residuals of ``data``'s model on its test rows (kept for the rest of the analysis)."""
+        got = self._residuals.get(id(data))
+        if got is None or got[0] is not data or got[1] != data.n:
+            r = forward_residuals(self.models.store, data, test_rows(data, self.p.window), self.p.neighbours, self.p.ridge)
+            got = self._residuals[id(data)] = (data, data.n, r)
+        return got[2]
+
+    def _errors_at_test_rows(self, data: ModelData, rows: np.ndarray) -> np.ndarray:
+        e = np.linalg.norm(self.residuals(data), axis=1)
+        return np.where(np.isfinite(e), e, 1.0)
 
     def needed(self, space: str) -> float:
         """Data points a candidate of output ``space`` needs: ``min_data``, or for a rare output (changed fewer
@@ -167,7 +189,7 @@ class Analysis:
         for m in self.models.models_of(space):
             rows = test_rows(m.data, self.p.window)
             if rows.size:
-                best = max(best, 1.0 - self.errors(m.data, rows).mean() / self.trivial_error(space, rows))
+                best = max(best, 1.0 - self._errors_at_test_rows(m.data, rows).mean() / self.trivial_error(space, rows))
         return best
 
     def commandable(self, space: str, data: ModelData) -> float:
@@ -188,7 +210,7 @@ class Analysis:
         rows = test_rows(data, p.window)
         if not rows.size:
             return 0.0
-        mine = model_competence(self.errors(data, rows), p.slope) >= p.keep_competence
+        mine = model_competence(self._errors_at_test_rows(data, rows), p.slope) >= p.keep_competence
         known = np.zeros(rows.size, dtype=bool)
         for o in others:
             known |= model_competence(self.errors(o.data, rows), p.slope) >= p.keep_competence
@@ -243,9 +265,10 @@ class Analysis:
         self.models.event(episode, "dropped", m, reason=reason)
 
     # ------------------------------------------------------------ refinement
-    def with_context(self, starts: list[tuple[ModelSpec, float]], budget: list[int], form: bool = False):
-        """Greedy context search from the specs ``starts`` (with their competences): the best variant of any of
-        them with one more context space, then of that one, while it improves by ``context_gain`` or reaches
+    def with_context(self, starts: list[tuple], budget: list[int], form: bool = False):
+        """Greedy context search from the candidates ``starts`` ((spec, competence, data) each): the best variant
+        of any of them with one more context space (among the ``SCREENED`` that best explain its residuals, see
+        :meth:`screened`), then of that one, while it improves by ``context_gain`` or reaches
         ``keep_competence`` (up to ``max_context``); with ``form``, variants are compared by
         :meth:`form_score`.  Returns (spec, competence, data) or None."""
         ms, p = self.models, self.p
@@ -254,24 +277,52 @@ class Analysis:
         current = starts
         while budget[0] > 0 and current and len(current[0][0].context) < p.max_context:
             step = None
-            for spec, _ in current:
-                for c in ms.context_candidates(spec):
+            for spec, _, data in current:
+                names = [c for c in ms.context_candidates(spec) if ms.acyclic_with(spec.with_context(c))]
+                for c in self.screened(data, names):
                     if budget[0] <= 0:
                         break
                     cand = spec.with_context(c)
-                    if not ms.acyclic_with(cand):
-                        continue
                     got = self.score(cand, budget)
                     if got is not None and (step is None or rank(cand, got[0]) > rank(step[0], step[1])):
                         step = (cand, got[0], got[1])
-            now = max(rank(sp, c) for sp, c in current)
-            comp = max(c for _, c in current)
+            now = max(rank(sp, c) for sp, c, _ in current)
+            comp = max(c for _, c, _ in current)
             if step is None or not (rank(step[0], step[1]) >= now + p.context_gain
                                     or comp < p.keep_competence <= step[1]):
                 break
             best = step
-            current = [(step[0], step[1])]
+            current = [step]
         return best
+
+    def screened(self, data: ModelData, names: list[str]) -> list[str]:
+        """The ``SCREENED`` context spaces of ``names`` that best explain the leave-one-out residuals of ``data``'s
+        model on its newest ``SCREEN_ROWS`` test rows: each residual is predicted by the mean residual of the
+        ``SCREEN_K`` test rows
+        nearest in that context alone (itself left out), and the contexts are ranked by the share of the
+        residuals' spread so explained (a cheap screen before the full scoring of the best few)."""
+        if len(names) <= SCREENED:
+            return names
+        store = self.models.store
+        rows = test_rows(data, self.p.window)
+        r = self.residuals(data)
+        ok = np.isfinite(r).all(axis=1)
+        ok[: max(0, len(ok) - SCREEN_ROWS)] = False
+        if ok.sum() <= SCREEN_K:
+            return names[:SCREENED]
+        rows, r = rows[ok], r[ok]
+        spread = ((r - r.mean(axis=0)) ** 2).sum() + 1e-12
+        share = []
+        for name in names:
+            z = context_value(store, name, rows)
+            fin = np.isfinite(z).all(axis=1)
+            z = np.where(fin[:, None], z, 0.0)
+            d2 = ((z[:, None, :] - z[None, :, :]) ** 2).sum(axis=2) + np.diag(np.full(len(z), np.inf))
+            near = np.argpartition(d2, SCREEN_K - 1, axis=1)[:, :SCREEN_K]
+            fit = r[near].mean(axis=1)
+            share.append(1.0 - ((r - fit) ** 2)[fin].sum() / spread if fin.any() else -np.inf)
+        order = np.argsort(-np.asarray(share), kind="stable")
+        return [names[int(i)] for i in order[:SCREENED]]
 
     def _refine(self, episode: int, budget: list[int]) -> None:
         ms, p = self.models, self.p
@@ -281,7 +332,7 @@ class Analysis:
             if len(m.spec.context) >= p.max_context or m.data.total < p.retry_growth * max(m.refined_at, 1):
                 continue
             m.refined_at = m.data.total
-            found = self.with_context([(m.spec, m.competence)], budget)
+            found = self.with_context([(m.spec, m.competence, m.data)], budget)
             if found is not None and found[1] >= m.competence + p.context_gain:
                 spec, comp, data = found
                 m.active = False
@@ -319,7 +370,7 @@ class Analysis:
             return None
         best = max(scored, key=lambda t: self.form_score(t[0], t[1]))
         if best[1] < self.p.keep_competence and self.p.max_context > 0:
-            found = self.with_context([(sp, c) for sp, c, _ in scored], budget, form=True)
+            found = self.with_context(scored, budget, form=True)
             if found is not None:
                 best = found
         return best

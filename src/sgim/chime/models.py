@@ -132,20 +132,25 @@ def local_linear(X: np.ndarray, Y: np.ndarray, Q: np.ndarray, nn: np.ndarray, ri
     return beta[:, 0, :], beta[:, 1:, :]
 
 
-def forward_errors(store, data, rows: np.ndarray, k: int, ridge: float) -> np.ndarray:
-    """|| M_{-n}(x_n) - y_n || at store ``rows`` (each predicted without itself); 1 where the model does not
-    apply (its input did not change there, or a feature is missing), so another model's data can be scored."""
+def forward_residuals(store, data, rows: np.ndarray, k: int, ridge: float) -> np.ndarray:
+    """y_n - M_{-n}(x_n) at store ``rows`` (each predicted without itself), (m, e); NaN where the model does
+    not apply (its input did not change there, or a feature is missing)."""
     rows = np.asarray(rows, dtype=np.int64)
     S, C, Y, valid, _ = features(store, data.spec, rows)
-    err = np.ones(len(rows))
+    out = np.full(Y.shape, np.nan)
     if valid.any() and len(data) > 1:
         Q = np.concatenate([S[valid], C[valid]], axis=1)
         nn = data.neighbours(Q, k, exclude=rows[valid])
         if nn.shape[1]:
-            pred, _ = local_linear(data.X, data.Y, Q, nn, ridge)
-            e = np.linalg.norm(pred - Y[valid], axis=1)
-            err[valid] = np.where(np.isfinite(e), e, 1.0)
-    return err
+            out[valid] = Y[valid] - local_linear(data.X, data.Y, Q, nn, ridge)[0]
+    return out
+
+
+def forward_errors(store, data, rows: np.ndarray, k: int, ridge: float) -> np.ndarray:
+    """|| M_{-n}(x_n) - y_n || at store ``rows`` (each predicted without itself); 1 where the model does not
+    apply (its input did not change there, or a feature is missing), so another model's data can be scored."""
+    e = np.linalg.norm(forward_residuals(store, data, rows, k, ridge), axis=1)
+    return np.where(np.isfinite(e), e, 1.0)
 
 
 def test_rows(data, window: int) -> np.ndarray:
