@@ -376,12 +376,14 @@ class Analysis:
         return best
 
     def mirrors(self, space: str, data: ModelData) -> bool:
-        """Whether the input ``space`` of ``data``'s candidate is a view of its output: on the candidate's test rows
-        a linear map of the output's change predicts the input's change within ``COMMAND_TOLERANCE`` of its size
-        at ``commandable`` of them (robot and cylinder1_rel = cylinder1 - robot while cylinder 1 stays put,
-        cylinder1 and cylinder1_rel_button = cylinder1 - button): a mirror moves because the output moves."""
+        """Whether the input ``space`` of ``data``'s candidate is a view of its output: on the candidate's newest
+        ``window`` data points (where the input changed) a linear map of the output's change predicts the input's
+        change within ``COMMAND_TOLERANCE`` of its size at ``commandable`` of them (robot and cylinder1_rel =
+        cylinder1 - robot while cylinder 1 stays put; cylinder1 and cylinder1_rel_button = cylinder1 - button): a
+        mirror moves because the output moves.  A hand that carries a pen is no mirror of it: the hand also
+        moves without the pen."""
         store, j = self.models.store, data.spec.output
-        rows = test_rows(data, self.p.window)
+        rows = data.rows[-self.p.window:]
         di = (store.after[space][rows] - store.before[space][rows]) / self.models.spaces[space].range
         dj = (store.after[j][rows] - store.before[j][rows]) / self.models.spaces[j].range
         ok = np.isfinite(di).all(axis=1) & np.isfinite(dj).all(axis=1)

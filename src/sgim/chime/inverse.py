@@ -85,37 +85,66 @@ def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_
             failed: set = frozenset()):
     """The best-scored step of ``model`` towards the raw ``goal`` of its output among those predicting progress
     (see the module docstring), or None."""
+    wanted = _wanted(models, model, state, context, np.asarray(goal, dtype=float)[None, :])
+    if wanted is None:
+        return None
+    s, y_star, targets, d_now = wanted
+    found = [_direct(models, model, s, y_star, targets)[0]]
+    if not direct_only:
+        now = np.asarray(state[model.spec.output], dtype=float)
+        found.append(_via_context(models, model, s, y_star[0], list(targets[0]), failed, now))
+    found = [f for f in found if f is not None and f.predicted < d_now[0]]
+    return min(found, key=lambda f: f.score) if found else None
+
+
+def propose_direct(models, model, state: dict, context: dict, goals: np.ndarray) -> list:
+    """For each raw goal (g, dim) of the output, the best direct step predicting progress, or None."""
+    wanted = _wanted(models, model, state, context, np.asarray(goals, dtype=float))
+    if wanted is None:
+        return [None] * len(goals)
+    s, y_star, targets, d_now = wanted
+    return [f if f is not None and f.predicted < d else None for f, d in zip(_direct(models, model, s, y_star, targets), d_now)]
+
+
+def _wanted(models, model, state: dict, context: dict, goals: np.ndarray):
+    """(s, y* (g, e), targets (g, 2, e), distance now (g,)) for raw goals of the model's output, None when the
+    model cannot tell (no data, or a missing feature)."""
     spec, data = model.spec, model.data
     if len(data) < 2:
         return None
     out = models.spaces[spec.output]
     now = np.asarray(state[spec.output], dtype=float)
-    if spec.relative:
-        if not np.all(np.isfinite(now)):
+    if not np.all(np.isfinite(now)):
+        if spec.relative:
             return None
-        y_star = (goal - now) / out.range
-        targets = [y_star, 0.5 * y_star]
-        d_now = float(np.linalg.norm(y_star))
+        y_star = out.normalise(goals)
+        return _wanted_at(models, spec, state, context, y_star, np.stack([y_star, y_star], axis=1), np.full(len(goals), np.inf))
+    u = out.normalise(now)
+    if spec.relative:
+        y_star = (goals - now) / out.range
+        targets = np.stack([y_star, 0.5 * y_star], axis=1)
+        d_now = np.linalg.norm(y_star, axis=1)
     else:
-        y_star = out.normalise(goal)
-        targets = [y_star, 0.5 * (y_star + out.normalise(now))]
-        d_now = float(np.linalg.norm(y_star - out.normalise(now))) if np.all(np.isfinite(now)) else np.inf
-    targets = [t for t in targets if np.all(np.isfinite(t))]
+        y_star = out.normalise(goals)
+        targets = np.stack([y_star, 0.5 * (y_star + u)], axis=1)
+        d_now = np.linalg.norm(y_star - u, axis=1)
+    return _wanted_at(models, spec, state, context, y_star, targets, d_now)
+
+
+def _wanted_at(models, spec, state, context, y_star, targets, d_now):
     s = context_now(models, spec, state, context)
-    if not np.all(np.isfinite(s)):
-        return None
-    found = [_direct(models, model, s, y_star, targets)]
-    if not direct_only:
-        found.append(_via_context(models, model, s, y_star, targets, failed, now))
-    found = [f for f in found if f is not None and f.predicted < d_now]
-    return min(found, key=lambda f: f.score) if found else None
+    return None if not np.all(np.isfinite(s)) else (s, y_star, targets, d_now)
 
 
-def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> Proposal | None:
+def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: np.ndarray) -> list:
+    """The best direct proposal for each of g wanted outputs ``y_star`` (g, e) with their ``targets`` (g, t, e)."""
     p, data = models.params, model.data
     S, C, Y = data.S, data.C, data.Y
-    near = data.like(s, np.asarray(targets), max(1, p.neighbours // 2))
-    A, T = near.ravel(), np.repeat(np.asarray(targets), near.shape[1], axis=0)
+    g, t = targets.shape[:2]
+    near = data.like(s, targets.reshape(g * t, -1), max(1, p.neighbours // 2))      # (g t, m)
+    A = near.ravel()
+    group = np.repeat(np.arange(g), t * near.shape[1])
+    T = np.repeat(targets.reshape(g * t, -1), near.shape[1], axis=0)
     f = data.fits(A, p.neighbours, p.ridge)
     Jc = f["J"][:, data.ds:, :]
     y0 = Y[A] + np.einsum("md,mde->me", s[None, :] - S[A], f["J"][:, : data.ds, :])   # at the current context
@@ -124,40 +153,48 @@ def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: list) -> 
     step *= np.minimum(1.0, f["span"] / np.maximum(np.linalg.norm(step, axis=1), 1e-12))[:, None]
     step = np.clip(C[A] + step, data.lo, data.hi) - C[A]
     c = np.concatenate([C[A], C[A] + step])
+    group2 = np.concatenate([group, group])
     pred = np.concatenate([y0, y0 + np.einsum("md,mde->me", step, Jc)])
-    miss = np.linalg.norm(pred - y_star[None, :], axis=1) + np.concatenate([f["noise"], f["noise"]])
+    miss = np.linalg.norm(pred - y_star[group2], axis=1) + np.concatenate([f["noise"], f["noise"]])
     exact = np.tile(np.linalg.norm(s[None, :] - S[A], axis=1) <= p.context_tolerance, 2)
-    found = []
-    if exact.any():                                              # a replay where the data were recorded
-        j = int(np.argmin(np.where(exact, miss, np.inf)))
-        found.append(Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c[j]))
-    _, first = np.unique(miss, return_index=True)
-    checked = _checked(model, data, s, c[first[np.argsort(miss[first], kind="stable")][:CHECKED]], y_star, p)
-    if checked is not None:
-        found.append(checked)
-    return min(found, key=lambda f: f.score) if found else None
+    best: list = [None] * g
+    for k in range(g):
+        mine = np.flatnonzero(group2 == k)
+        if exact[mine].any():                                   # a replay where the data were recorded
+            j = mine[int(np.argmin(np.where(exact[mine], miss[mine], np.inf)))]
+            best[k] = Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c[j])
+    order = np.lexsort((miss, group2))                          # by goal, then by miss
+    checked = np.concatenate([order[group2[order] == k][:CHECKED] for k in range(g)])
+    for k, prop in _checked(model, data, s, c[checked], group2[checked], y_star, p).items():
+        if best[k] is None or prop.score < best[k].score:
+            best[k] = prop
+    return best
 
 
-def _checked(model, data, s: np.ndarray, c: np.ndarray, y_star: np.ndarray, p) -> Proposal | None:
-    """The candidate inputs ``c`` (m, dc) predicted by a fit around each x = (s, c) itself (its k nearest data
-    points), trusted when their mean distance to x is at most ``trust`` times the data's spread, and moved by
-    one more Jacobian step: the best trusted one by its predicted miss (distance to y* plus the fit's noise)."""
+def _checked(model, data, s: np.ndarray, c: np.ndarray, group: np.ndarray, y_star: np.ndarray, p) -> dict:
+    """The candidate inputs ``c`` (m, dc) for the goals ``group`` (m,) predicted by a fit around each x = (s, c)
+    itself (its k nearest data points), trusted when their mean distance to x is at most ``trust`` times the
+    data's spread, and moved by one more Jacobian step: per goal, the best trusted one by its predicted miss
+    (distance to its y* plus the fit's noise)."""
     x = np.concatenate([np.broadcast_to(s, (len(c), s.size)), c], axis=1)
     nn = data.neighbours(x, p.neighbours)
     b, J, noise = local_linear(data.X, data.Y, x, nn, p.ridge, residual=True)
     Jc = J[:, data.ds:, :]
     G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(c.shape[1])[None]
-    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, y_star[None, :] - b)[..., None])[..., 0]
+    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, y_star[group] - b)[..., None])[..., 0]
     gap = data.X[nn] - x[:, None, :]
     span = np.linalg.norm(gap[:, :, data.ds:], axis=2).max(axis=1)
     step *= np.minimum(1.0, span / np.maximum(np.linalg.norm(step, axis=1), 1e-12))[:, None]
     c1 = np.clip(c + step, data.lo, data.hi)
-    miss = np.linalg.norm(b + np.einsum("md,mde->me", c1 - c, Jc) - y_star[None, :], axis=1) + noise
+    miss = np.linalg.norm(b + np.einsum("md,mde->me", c1 - c, Jc) - y_star[group], axis=1) + noise
     miss = np.where(np.linalg.norm(gap, axis=2).mean(axis=1) <= p.trust * data.spread(p.neighbours), miss, np.inf)
-    j = int(np.argmin(miss))
-    if not np.isfinite(miss[j]):
-        return None
-    return Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c1[j])
+    out = {}
+    for k in np.unique(group):
+        mine = np.flatnonzero(group == k)
+        j = mine[int(np.argmin(miss[mine]))]
+        if np.isfinite(miss[j]):
+            out[int(k)] = Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c1[j])
+    return out
 
 
 def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list, failed, now: np.ndarray) -> Proposal | None:

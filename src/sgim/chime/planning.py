@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..competence import normalised_distance
-from .inverse import Proposal, context_now, propose
+from .inverse import Proposal, context_now, propose, propose_direct
 from .models import ACTIONS
 
 
@@ -170,9 +170,8 @@ class Planner:
             d = g - now
             perp = np.zeros_like(d)
             perp[0], perp[1] = -d[1], d[0]
-            for f in (0.5, -0.5, 1.0, -1.0):
-                wp = self.propose(prop.model, act, sp.denormalise(np.clip(now + 0.5 * d + f * perp, 0.0, 1.0)),
-                                  direct_only=True)
+            ways = np.clip(now[None, :] + 0.5 * d[None, :] + np.array([0.5, -0.5, 1.0, -1.0])[:, None] * perp, 0.0, 1.0)
+            for wp in propose_direct(self.models, prop.model, act.state, act.context, sp.denormalise(ways)):
                 if wp is not None:
                     actions.append(act.env.action_space.denormalise(wp.input))
                     dist.append(np.nan)
