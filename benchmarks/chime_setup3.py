@@ -15,11 +15,15 @@ at most ``--far`` units from the goal, about one push) and *far* ones.  The
 report benchmarks/results/chime_setup3.md gives the discovered models and
 the episode of each event per seed, what CHIME's training primitives did at each
 evaluation (robot and cylinder moves, a cylinder pushed by the other, button presses), the
-order of discovery, the final test
-error per space (mean +- sem over seeds, one-sided Mann-Whitney U: CHIME
-lower), the near/far object errors, the machine and the command.  A
-hand-written section starting ``## Findings`` at its end is kept when the
-report is written again.
+order of discovery and the third level (a cylinder moved by the other cylinder,
+the button by a cylinder), how CHIME's plans for the cylinder test goals went
+per seed (positioning error of each context step, the share of its push steps
+that moved the object: the planner's trace, :mod:`sgim.chime.planning`), the final
+test error per space (mean +- sem over seeds, one-sided Mann-Whitney U: CHIME
+lower), the near/far object errors, the CPU time per training episode of each
+algorithm (process time of its worker, with the 1-minute load at its start and
+end), the machine and the command.  A hand-written section starting ``## Findings``
+at its end is kept when the report is written again.
 """
 
 from __future__ import annotations
@@ -52,21 +56,33 @@ def one_run(args: tuple) -> str:
     out.mkdir(parents=True)
     learner = make_learner(algo, ENV, seed=seed)
     goals = load_test_goals(ENV)
-    evals, data, t_train, t_eval = {}, {}, 0.0, 0.0
+    evals, data, plans, t_train, t_eval, cpu = {}, {}, {}, 0.0, 0.0, 0.0
+    load_start = os.getloadavg()[0]
     for target in sorted(set(eval_at) | {episodes}):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         learner.run(target - learner.episode)
-        t1 = time.perf_counter()
+        t1, cpu = time.perf_counter(), cpu + time.process_time() - c0
         if learner.models is not None:
             data[str(target)] = data_counts(learner.models.store, learner.env)
         distances: dict = {}
-        scores = evaluate(learner, goals, make_env(ENV), distances=distances)
+        scores = {}
+        for space, g in goals.items():            # space by space: the planner's trace of the cylinder goals
+            if learner.models is not None and space in OBJECTS:
+                learner.models.trace = []
+            d: dict = {}
+            scores.update(evaluate(learner, {space: g}, make_env(ENV), distances=d))
+            distances.update(d)
+            if learner.models is not None and space in OBJECTS:
+                plans.setdefault(str(target), {})[space] = plan_counts(learner.models.trace, space)
+                learner.models.trace = None
         t_train, t_eval = t_train + t1 - t0, t_eval + time.perf_counter() - t1
         evals[target] = {"error": {k: s.error for k, s in scores.items()},
                          "primitives": {k: s.n_primitives for k, s in scores.items()},
                          "distances": {k: v.tolist() for k, v in distances.items()}}
     result = {"algorithm": algo, "seed": seed, "episodes": episodes, "train_s": round(t_train, 1),
-              "eval_s": round(t_eval, 1), "evals": evals}
+              "train_cpu_ms_per_episode": round(1000 * cpu / episodes, 3),
+              "load": [round(load_start, 2), round(os.getloadavg()[0], 2)],
+              "eval_s": round(t_eval, 1), "evals": evals, "plans": plans}
     if learner.models is not None:
         from sgim.report.chime import hierarchy_figure, timeline_figure
 
@@ -100,6 +116,27 @@ def data_counts(store, env) -> dict:
             "moved both cylinders": int((moved[OBJECTS[0]] & moved[OBJECTS[1]]).sum()),
             **{f"{k} moved away from the robot's path": int(v.sum()) for k, v in away.items()},
             "button pressed": int((button > 0).sum()), "button released": int((button < 0).sum())}
+
+
+def plan_counts(trace: list, space: str) -> dict:
+    """From the planner's trace of the test goals of ``space``: the raw distance of every context step to its
+    target (after it), and how many steps of a model of ``space`` (pushes) moved it."""
+    ctx = [float(e[2]) for e in trace if e[0] == "context"]
+    push = [bool(e[2]) for e in trace if e[0] == "step" and e[1] == space]
+    return {"context": ctx, "pushes": len(push), "moved": int(sum(push))}
+
+
+def third_level(events: list) -> dict | None:
+    """The first discovered third-level model (a cylinder with another cylinder as input, or the button with a
+    cylinder): its episode and label, and the episode by which both cylinders had a push model (input robot or
+    actions), or None."""
+    pushes = [e["episode"] for e in events if e["event"] == "discovered" and e["output"] in OBJECTS
+              and e["inputs"][0] in ("robot", "actions")]
+    for e in events:
+        if e["event"] in ("discovered", "refined") and (
+                (e["output"] in OBJECTS and e["inputs"][0] in OBJECTS) or (e["output"] == "button" and e["inputs"][0] in OBJECTS)):
+            return {"episode": e["episode"], "model": model_label(e), "after_pushes": bool(pushes) and max(pushes) <= e["episode"]}
+    return None
 
 
 def start_distances() -> dict[str, np.ndarray]:
@@ -170,7 +207,8 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
                   "A cylinder *moved away from the robot's path* moved although the robot's path (a straight segment "
                   "from its start to its end) never came within robot radius + largest cylinder radius + 2 u of it: "
                   "it was pushed by the other cylinder (a proxy).  A candidate model needs `chime.min_data` = 50 "
-                  "points where its output (and its input) changed.", "",
+                  "points where its output (and its input) changed, or for a rare output (fewer than 50 changes in "
+                  "more than `chime.max_data` transitions) max(`chime.min_rare` = 10, half its changes).", "",
                   "| seed | episodes | " + " | ".join(keys) + " |", "|---:|---:|" + "---:|" * len(keys)]
         for r in counted:
             for at, got in sorted(r["data"].items(), key=lambda kv: int(kv[0])):
@@ -182,6 +220,46 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
         for k, v in sorted(first.items(), key=lambda kv: np.median(kv[1])):
             lines.append(f"| {k} | {', '.join(map(str, v))} (median {np.median(v):.0f}) | {len(v)}/{seeds} |")
         lines.append("")
+    chime_runs = runs.get("chime", [])
+    if chime_runs:
+        lines += ["### Third level and push inputs", "",
+                  "Third level: the first discovered (or refined) model of a cylinder whose input is the other cylinder, "
+                  "or of the button whose input is a cylinder; *after the pushes*: both cylinders had a push model "
+                  "(input robot or actions) by then.  Push inputs: the inputs of every cylinder model ever discovered.", "",
+                  "| seed | third level (episode, model) | after the pushes | inputs of the cylinder models |", "|---:|---|---|---|"]
+        for r in chime_runs:
+            t = third_level(r["events"])
+            inputs = sorted({e["inputs"][0] for e in r["events"] if e["event"] in ("discovered", "refined")
+                             and e["output"] in OBJECTS})
+            lines.append(f"| {r['seed']} | " + (f"{t['episode']}: {t['model']}" if t else "none") + " | "
+                         + ("yes" if t and t["after_pushes"] else ("-" if not t else "no")) + f" | {', '.join(inputs)} |")
+        lines.append("")
+        found = sum(third_level(r["events"]) is not None for r in chime_runs)
+        lines += [f"Third level found in {found}/{len(chime_runs)} seeds.", ""]
+        lines += ["### CHIME's plans for the cylinder test goals (per seed, final evaluation)", "",
+                  "Context step: the planner reached a context before a push (\"get behind the object\"); its error is "
+                  "the raw distance (u) between the context reached and its target.  Push step: a step of a model of "
+                  "the goal's cylinder; *moved*: the cylinder changed (by more than `chime.change_tolerance`).", "",
+                  "| seed | space | context steps | median error (u) | within 10 u | push steps | moved the object |",
+                  "|---:|---|---:|---:|---:|---:|---:|"]
+        for r in chime_runs:
+            for space, got in r.get("plans", {}).get(str(episodes), {}).items():
+                ctx = np.asarray(got["context"])
+                med = f"{np.median(ctx):.1f}" if ctx.size else "-"
+                within = f"{np.mean(ctx < 10):.0%}" if ctx.size else "-"
+                moved = f"{got['moved'] / got['pushes']:.0%}" if got["pushes"] else "-"
+                lines.append(f"| {r['seed']} | {space} | {ctx.size} | {med} | {within} | {got['pushes']} | {moved} |")
+        lines.append("")
+        allctx = np.concatenate([np.asarray(g["context"]) for r in chime_runs
+                                 for g in r.get("plans", {}).get(str(episodes), {}).values()] or [np.zeros(0)])
+        pushes = sum(g["pushes"] for r in chime_runs for g in r.get("plans", {}).get(str(episodes), {}).values())
+        moved = sum(g["moved"] for r in chime_runs for g in r.get("plans", {}).get(str(episodes), {}).values())
+        if allctx.size:
+            per_seed = [np.median(np.concatenate([np.asarray(g["context"]) for g in r["plans"][str(episodes)].values()]))
+                        for r in chime_runs if r.get("plans", {}).get(str(episodes))]
+            lines += [f"All seeds: {allctx.size} context steps, median error {np.median(allctx):.1f} u (per seed "
+                      f"{', '.join(f'{m:.1f}' for m in per_seed)}), {np.mean(allctx < 10):.0%} within 10 u; "
+                      f"{pushes} push steps, {moved / max(pushes, 1):.0%} moved the object.", ""]
     # ---------------------------------------------------------------- errors
     lines += ["## Final test error per space (mean +- sem over seeds)", "",
               "| space | " + " | ".join(algos) + " | CHIME lower than (one-sided Mann-Whitney U p) |",
@@ -223,9 +301,17 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
                                        for r in runs[a]]))
             lines.append(f"| {space} {name} | {int(sel.sum())} | {np.mean(starts[space][sel] / box):.3f} | "
                          + " | ".join(cells) + " |")
-    lines += ["", "Timing per run (training / evaluation, seconds, mean over seeds): " + ", ".join(
-        f"{a} {np.mean([r['train_s'] for r in runs[a]]):.0f} / {np.mean([r['eval_s'] for r in runs[a]]):.0f}"
-        for a in algos), ""]
+    lines += ["", "## Time", "",
+              "Training CPU time per episode (process time of the run's worker process; the machine is shared, 1-minute "
+              "load at the start and end of each run), and wall time of training / evaluation (s), mean over seeds:", "",
+              "| algorithm | CPU ms per training episode (per seed) | mean | load (start-end) | training / evaluation wall (s) |",
+              "|---|---|---:|---|---|"]
+    for a in algos:
+        ms = [r.get("train_cpu_ms_per_episode", np.nan) for r in runs[a]]
+        loads = ", ".join(f"{r['load'][0]:.1f}-{r['load'][1]:.1f}" for r in runs[a] if "load" in r)
+        lines.append(f"| {a} | {', '.join(f'{m:.2f}' for m in ms)} | {np.mean(ms):.2f} | {loads} | "
+                     f"{np.mean([r['train_s'] for r in runs[a]]):.0f} / {np.mean([r['eval_s'] for r in runs[a]]):.0f} |")
+    lines.append("")
     return "\n".join(lines) + "\n"
 
 
