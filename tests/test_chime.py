@@ -1,6 +1,8 @@
 """CHIME: model discovery on a toy of known hierarchy, no cycles, refinement by a context, planning over two
 pushes, closed-loop episodes, bad configuration, determinism, the run folder."""
 
+import dataclasses
+import functools
 import json
 
 import numpy as np
@@ -75,10 +77,12 @@ def test_planning_chains_steps_to_a_goal_two_primitives_away(chain):
     assert float(normalised_distance(env.outcome_spaces["a"], goal, obs.outcomes["a"])) < 0.02
 
 
+@functools.lru_cache(maxsize=None)
 def _scripted_pushes(n=1200, seed=0):
     """A CHIME model set on Setup3 from scripted data: the robot placed 45..100 u from cylinder 1 (2 of 3
     primitives) or anywhere, one random primitive each; models robot <- actions | robot@start, cylinder1_rel
-    <- actions | robot@start and cylinder1 <- robot | cylinder1_rel@start, all controllable."""
+    <- actions | robot@start and cylinder1 <- robot | cylinder1_rel@start, all controllable (shared: tests
+    only read it)."""
     learner = make_learner("chime", "mobile-push", seed=seed)
     models, env = learner.models, learner.env
     rng = np.random.default_rng(seed)
@@ -224,3 +228,110 @@ def test_on_setup1_and_setup2_the_hand_is_found_first_from_the_primitives(name):
     found = [e for e in learner.models.events if e["event"] == "discovered"]
     assert found and found[0]["output"] == "hand" and found[0]["inputs"] == ["actions"]
     assert "hand" in learner.tasks
+
+
+def test_the_parameters_are_the_chime_keys():
+    from sgim.algorithms import resolve_config
+    from sgim.chime import Params
+    from sgim.config import PARAMETERS
+
+    keys = {k[len("chime."):] for k in PARAMETERS if k.startswith("chime.")}
+    assert keys | {"gamma"} == {f.name for f in dataclasses.fields(Params)}
+    config = resolve_config("mobile-push", "chime", {"chime.subgoal_steps": 4})
+    p = Params.from_config(config)
+    assert p.gamma == config["competence.gamma"] and p.subgoal_steps == 4
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.slope = 1.0
+
+
+def test_model_data_keep_the_newest_and_the_changed_points_and_find_exact_neighbours():
+    models = _scripted_pushes()
+    store = models.store
+    data = ModelData(ModelSpec("robot", "cylinder1", ("cylinder1_rel@start",)), 300).refresh(store)
+    changed_rows = np.flatnonzero(store.changed["cylinder1"][: store.n] & store.changed["robot"][: store.n])
+    moved_rows = np.flatnonzero(store.changed["robot"][: store.n])
+    assert set(moved_rows[-300:]) <= set(data.rows) and set(changed_rows[-300:]) <= set(data.rows)
+    assert len(data.rows) <= len(set(moved_rows[-300:]) | set(changed_rows[-300:])) + 30      # trimmed by a tenth
+    X = data.X
+    q = X[:7] + 0.01
+    nn = data.neighbours(q, 5, exclude=data.rows[:7])
+    d = np.linalg.norm(X[None, :, :] - q[:, None, :], axis=2)
+    d[np.arange(7), np.arange(7)] = np.inf                                   # each query's own point left out
+    np.testing.assert_allclose(np.take_along_axis(d, nn, axis=1), np.sort(d, axis=1)[:, :5])
+
+
+def test_mirror_inputs_are_views_of_the_output_and_a_carried_object_is_not():
+    models = _scripted_pushes()
+    a = models.analysis
+
+    def data(i, j, ctx=()):
+        return ModelData(ModelSpec(i, j, ctx), 3000).refresh(models.store)
+
+    assert a.mirrors("robot", data("robot", "cylinder1_rel"))                # cylinder1_rel = cylinder1 - robot
+    assert a.mirrors("cylinder1_rel", data("cylinder1_rel", "robot"))
+    assert a.mirrors("cylinder1_rel_button", data("cylinder1_rel_button", "cylinder1"))
+    assert not a.mirrors("robot", data("robot", "cylinder1", ("cylinder1_rel@start",)))   # the robot moves alone too
+
+
+def test_an_alias_input_loses_to_the_better_controlled_one():
+    """cylinder1 <- cylinder2_rel | cylinder1_rel@start is the push cylinder1 <- robot seen through cylinder2_rel =
+    cylinder2 - robot: the robot, better explained by the primitives, fits as well, so it is not kept."""
+    models = _scripted_pushes()
+    spec = ModelSpec("actions", "cylinder2_rel", ("robot@start",))
+    data = ModelData(spec, 3000).refresh(models.store)
+    m = models.add(spec, data, models.analysis.competence(data), 0)
+    models.controllable["cylinder2_rel"] = 0
+    push = [x for x in models.active() if x.spec.output == "cylinder1"][0]
+    try:
+        push.active = False
+        a = models.analysis
+        alias = a.score(ModelSpec("cylinder2_rel", "cylinder1", ("cylinder1_rel@start",)), [1])
+        robot = a.score(ModelSpec("robot", "cylinder1", ("cylinder1_rel@start",)), [1])
+        assert a.explained("robot") > a.explained("cylinder2_rel")
+        assert not a._keeps(ModelSpec("cylinder2_rel", "cylinder1", ("cylinder1_rel@start",)), *alias, {})
+        assert a._keeps(ModelSpec("robot", "cylinder1", ("cylinder1_rel@start",)), *robot, {})
+    finally:
+        push.active = True
+        m.active = False
+        del models.controllable["cylinder2_rel"]
+        models.models.remove(m)
+
+
+def test_a_rare_output_is_scored_from_fewer_points_once_the_store_is_large():
+    models = _scripted_pushes()
+    a, p = models.analysis, models.params
+    store = models.store
+    presses = int(np.count_nonzero(store.changed["button"][: store.n]))
+    assert presses < p.min_data and store.n <= p.max_data and a.needed("button") == p.min_data
+    try:
+        models.params = dataclasses.replace(p, max_data=store.n - 1)            # more transitions than a window
+        assert a.needed("button") == max(p.min_rare, p.coverage * presses)
+        assert a.needed("robot") == p.min_data                                   # a common output: min_data
+    finally:
+        models.params = p
+
+
+def test_a_context_the_plan_failed_to_reach_is_not_proposed_again():
+    from sgim.chime.inverse import propose
+
+    models = _scripted_pushes()
+    env = make_env("mobile-push")
+    env.reset(seed=0)
+    act = models.actuator(env, env.context(), 10, None)
+    push = [x for x in models.active() if x.spec.output == "cylinder1"][0]
+    goal = np.clip(act.state["cylinder1"] + [150.0, 0.0], 30, 370)
+    first = propose(models, push, act.state, act.context, goal)
+    assert first is not None and first.context_goal
+    again = propose(models, push, act.state, act.context, goal, failed={(push.id, first.source)})
+    assert again is None or again.source != first.source
+
+
+def test_refinement_is_tried_for_a_model_that_is_not_weak():
+    """robot <- actions is above controllable_competence before it gets robot@start (the walls): refinement
+    no longer waits for a weak model."""
+    learner = make_learner("chime", "mobile-push", seed=1).run(150)
+    refined = [e for e in learner.models.events if e["event"] == "refined" and e["output"] == "robot"]
+    assert refined and "robot@start" in refined[0]["context"]
+    parent = [m for m in learner.models.models if m.id == refined[0]["model"]][0].parent
+    before = [m for m in learner.models.models if m.id == parent][0]
+    assert max(c for _, c in before.history) >= learner.models.params.controllable_competence

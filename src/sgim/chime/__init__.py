@@ -4,8 +4,10 @@
     models.py      model triples (input, output, context) + form; local regression; competence
     data.py        one row per executed primitive (transition); each model's data and neighbour index
     modelset.py    the dynamic model set: the learner's hooks, recording, exploitation, events
-    discovery.py   its analysis: scoring, controllability, dropping, refinement, discovery
+    discovery.py   its analysis: controllability, dropping, refinement, discovery
+    scoring.py     the measures of the analysis: competence, explained share, mirrors, novelty, context screen
     hierarchy.py   the hierarchy H of the models: edges, cycles, levels
+    inverse.py     the inverse of a model: one step towards a goal, direct or through a context
     planning.py    closed-loop execution and planning through the models
     strategies.py  action-space and outcome-space exploration
 

@@ -24,7 +24,7 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
    up to ``max_context``); the best variant replaces it when its competence
    is higher by ``context_gain``.  A context search scores in full the
    ``SCREENED`` candidate contexts that best explain the model's
-   leave-one-out residuals (:meth:`Analysis.screened`), not all of them.
+   leave-one-out residuals (:meth:`~sgim.chime.scoring.Measures.screened`), not all of them.
 5. *Discover*: for each observable space Omega_j that changed since the last
    analysis and each controllable C_i (primitives or a controllable space,
    never Omega_j, never closing a cycle of H), the candidate models
@@ -70,29 +70,18 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
 
 from __future__ import annotations
 
-import numpy as np
-
 from .data import ModelData
-from .models import ACTIONS, ModelSpec, context_value, forward_errors, forward_residuals, model_competence, test_rows
-from .params import COMMAND_TOLERANCE
-
-SCREENED = 3   # context spaces scored in full at each step of a context search, after the screen
-SCREEN_K = 5   # test rows whose residuals predict a row's in the screen
-SCREEN_ROWS = 100   # the newest test rows the screen uses
+from .models import ACTIONS, ModelSpec, test_rows
+from .scoring import Measures
 
 
-class Analysis:
+class Analysis(Measures):
     """Scores, drops, refines and discovers the models of a :class:`~sgim.chime.modelset.ModelSet`."""
 
     def __init__(self, models) -> None:
-        self.models = models
+        super().__init__(models)
         self.tried: dict[tuple[str, str], int] = {}
         self.last_row = 0
-        self._residuals: dict[int, tuple] = {}   # (data, its leave-one-out residuals on its test rows), in an analysis
-
-    @property
-    def p(self):
-        return self.models.params
 
     def analyse(self, learner, episode: int) -> None:
         ms, store = self.models, self.models.store
@@ -111,118 +100,6 @@ class Analysis:
         self._refine(episode, budget)
         self._discover(learner, episode, changed, budget)
         self._residuals = {}
-
-    # ------------------------------------------------------------ measures
-    def competence(self, data: ModelData, explained: bool = False):
-        """Competence on the newest data (leave-one-out); with ``explained``, also the share explained of the
-        error of the best trivial prediction: ``1 - e / e_trivial`` (:meth:`trivial_error`)."""
-        data.refresh(self.models.store)
-        if len(data) < 2:
-            return (0.0, 0.0) if explained else 0.0
-        rows = test_rows(data, self.p.window)
-        e = self._errors_at_test_rows(data, rows).mean()
-        comp = float(model_competence(e, self.p.slope))
-        if not explained:
-            return comp
-        return comp, (1.0 - e / self.trivial_error(data.spec.output, rows)) if len(rows) else 0.0
-
-    def trivial_error(self, space: str, rows: np.ndarray) -> float:
-        """Error of the best trivial prediction of ``space`` at ``rows``: no change, the mean change, or the mean
-        value (normalised units)."""
-        store = self.models.store
-        sp = self.models.spaces[space]
-        after, before = sp.normalise(store.after[space][rows]), sp.normalise(store.before[space][rows])
-        errors = [np.linalg.norm(after - after.mean(axis=0), axis=1).mean()]
-        if np.all(np.isfinite(before)):
-            change = after - before
-            errors += [np.linalg.norm(change, axis=1).mean(), np.linalg.norm(change - change.mean(axis=0), axis=1).mean()]
-        return max(float(min(errors)), 1e-12)
-
-    def errors(self, data: ModelData, rows: np.ndarray) -> np.ndarray:
-        return forward_errors(self.models.store, data, rows, self.p.neighbours, self.p.ridge)
-
-    def residuals(self, data: ModelData) -> np.ndarray:
-        """The leave-one-out residuals of ``data``'s model on its test rows (kept for the rest of the analysis)."""
-        got = self._residuals.get(id(data))
-        if got is None or got[0] is not data or got[1] != data.n:
-            r = forward_residuals(self.models.store, data, test_rows(data, self.p.window), self.p.neighbours, self.p.ridge)
-            got = self._residuals[id(data)] = (data, data.n, r)
-        return got[2]
-
-    def _errors_at_test_rows(self, data: ModelData, rows: np.ndarray) -> np.ndarray:
-        e = np.linalg.norm(self.residuals(data), axis=1)
-        return np.where(np.isfinite(e), e, 1.0)
-
-    def needed(self, space: str) -> float:
-        """Data points a candidate of output ``space`` needs: ``min_data``, or for a rare output (changed fewer
-        than ``min_data`` times in more than ``max_data`` transitions: a model's window of chances)
-        ``max(min_rare, coverage x its changes)``."""
-        store = self.models.store
-        changes = int(np.count_nonzero(store.changed[space][: store.n]))
-        if changes >= self.p.min_data or store.n <= self.p.max_data:
-            return self.p.min_data
-        return max(self.p.min_rare, self.p.coverage * changes)
-
-    def score(self, spec: ModelSpec, budget: list[int]) -> tuple[float, ModelData] | None:
-        """Competence of a candidate spec on its data, 0 when it explains less than ``min_explained`` of the
-        data's spread or applies at less than ``coverage`` of its output's changes (None without enough data);
-        costs one unit of budget."""
-        data = ModelData(spec, self.p.max_data).refresh(self.models.store)
-        if len(data) < max(2, self.needed(spec.output)):
-            return None
-        budget[0] -= 1
-        comp, explained = self.competence(data, explained=True)
-        coverage = data.total / max(1, self.pair_count(spec.input, spec.output))
-        if explained < self.p.min_explained or coverage < self.p.coverage:
-            comp = 0.0
-        return comp, data
-
-    def cross(self, other, rows: np.ndarray) -> float:
-        """The score of the model ``other`` on the given store rows (another model's data)."""
-        e = self.errors(other.data, rows).mean()
-        return float(model_competence(e, self.p.slope)) - self.p.context_gain * len(other.spec.context)
-
-    def explained(self, space: str) -> float:
-        """How well ``space`` is explained by its active models: the best share of the trivial error explained
-        on their own data (0 without a model)."""
-        best = 0.0
-        for m in self.models.models_of(space):
-            rows = test_rows(m.data, self.p.window)
-            if rows.size:
-                best = max(best, 1.0 - self._errors_at_test_rows(m.data, rows).mean() / self.trivial_error(space, rows))
-        return best
-
-    def commandable(self, space: str, data: ModelData) -> float:
-        """Share of the test rows of ``data`` where a model of ``space`` predicts that space's change within
-        ``COMMAND_TOLERANCE`` of its size (normalised units)."""
-        store = self.models.store
-        rows = test_rows(data, self.p.window)
-        sp = self.models.spaces[space]
-        size = np.linalg.norm((store.after[space][rows] - store.before[space][rows]) / sp.range, axis=1)
-        ok = np.zeros(rows.size, dtype=bool)
-        for o in self.models.models_of(space):
-            ok |= self.errors(o.data, rows) <= COMMAND_TOLERANCE * size
-        return float(ok.mean()) if rows.size else 0.0
-
-    def novelty(self, data: ModelData, others) -> float:
-        """Share of the data points (test rows) of ``data`` that its model explains and none of ``others`` does."""
-        p = self.p
-        rows = test_rows(data, p.window)
-        if not rows.size:
-            return 0.0
-        mine = model_competence(self._errors_at_test_rows(data, rows), p.slope) >= p.keep_competence
-        known = np.zeros(rows.size, dtype=bool)
-        for o in others:
-            known |= model_competence(self.errors(o.data, rows), p.slope) >= p.keep_competence
-        return float(np.mean(mine & ~known))
-
-    def pair_count(self, i: str, j: str) -> int:
-        """Transitions where ``j`` changed, and ``i`` too (any for the primitives)."""
-        store = self.models.store
-        hit = store.changed[j][: store.n]
-        if i != ACTIONS:
-            hit = hit & store.changed[i][: store.n]
-        return int(np.count_nonzero(hit))
 
     # ------------------------------------------------------------ lifecycle
     def _controllability(self, episode: int) -> None:
@@ -295,35 +172,6 @@ class Analysis:
             current = [step]
         return best
 
-    def screened(self, data: ModelData, names: list[str]) -> list[str]:
-        """The ``SCREENED`` context spaces of ``names`` that best explain the leave-one-out residuals of ``data``'s
-        model on its newest ``SCREEN_ROWS`` test rows: each residual is predicted by the mean residual of the
-        ``SCREEN_K`` test rows
-        nearest in that context alone (itself left out), and the contexts are ranked by the share of the
-        residuals' spread so explained (a cheap screen before the full scoring of the best few)."""
-        if len(names) <= SCREENED:
-            return names
-        store = self.models.store
-        rows = test_rows(data, self.p.window)
-        r = self.residuals(data)
-        ok = np.isfinite(r).all(axis=1)
-        ok[: max(0, len(ok) - SCREEN_ROWS)] = False
-        if ok.sum() <= SCREEN_K:
-            return names[:SCREENED]
-        rows, r = rows[ok], r[ok]
-        spread = ((r - r.mean(axis=0)) ** 2).sum() + 1e-12
-        share = []
-        for name in names:
-            z = context_value(store, name, rows)
-            fin = np.isfinite(z).all(axis=1)
-            z = np.where(fin[:, None], z, 0.0)
-            d2 = ((z[:, None, :] - z[None, :, :]) ** 2).sum(axis=2) + np.diag(np.full(len(z), np.inf))
-            near = np.argpartition(d2, SCREEN_K - 1, axis=1)[:, :SCREEN_K]
-            fit = r[near].mean(axis=1)
-            share.append(1.0 - ((r - fit) ** 2)[fin].sum() / spread if fin.any() else -np.inf)
-        order = np.argsort(-np.asarray(share), kind="stable")
-        return [names[int(i)] for i in order[:SCREENED]]
-
     def _refine(self, episode: int, budget: list[int]) -> None:
         ms, p = self.models, self.p
         for m in ms.active():
@@ -340,12 +188,6 @@ class Analysis:
                 ms.event(episode, "refined", new, replaces=m.id)
 
     # ------------------------------------------------------------ discovery
-    def form_score(self, spec: ModelSpec, competence: float) -> float:
-        """Competence, with ``context_gain`` added for the change form: a change model does not depend on where
-        things are (it generalises to a new place, which planning needs), so a value model must be better by
-        as much as a context must."""
-        return competence + (self.p.context_gain if spec.relative else 0.0)
-
     def _pairs(self, changed: list[str]) -> list[tuple[str, str]]:
         ms = self.models
         inputs = [ACTIONS] + [k for k in ms.spaces if k in ms.controllable]
@@ -374,25 +216,6 @@ class Analysis:
             if found is not None:
                 best = found
         return best
-
-    def mirrors(self, space: str, data: ModelData) -> bool:
-        """Whether the input ``space`` of ``data``'s candidate is a view of its output: on the candidate's newest
-        ``window`` data points (where the input changed) a linear map of the output's change predicts the input's
-        change within ``COMMAND_TOLERANCE`` of its size at ``commandable`` of them (robot and cylinder1_rel =
-        cylinder1 - robot while cylinder 1 stays put; cylinder1 and cylinder1_rel_button = cylinder1 - button): a
-        mirror moves because the output moves.  A hand that carries a pen is no mirror of it: the hand also
-        moves without the pen."""
-        store, j = self.models.store, data.spec.output
-        rows = data.rows[-self.p.window:]
-        di = (store.after[space][rows] - store.before[space][rows]) / self.models.spaces[space].range
-        dj = (store.after[j][rows] - store.before[j][rows]) / self.models.spaces[j].range
-        ok = np.isfinite(di).all(axis=1) & np.isfinite(dj).all(axis=1)
-        if ok.sum() < 2:
-            return False
-        A = np.concatenate([dj[ok], np.ones((int(ok.sum()), 1))], axis=1)
-        fit = A @ np.linalg.lstsq(A, di[ok], rcond=None)[0]
-        close = np.linalg.norm(fit - di[ok], axis=1) <= COMMAND_TOLERANCE * np.linalg.norm(di[ok], axis=1)
-        return float(close.sum()) >= self.p.commandable * len(rows)
 
     def _discover(self, learner, episode: int, changed: list[str], budget: list[int]) -> None:
         p = self.p
