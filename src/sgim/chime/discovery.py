@@ -30,33 +30,42 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
    never Omega_j, never closing a cycle of H), the candidate models
    C_i -> Omega_j in both forms (change, value) are scored without context
    (the value form must beat the change form by ``context_gain``: a change
-   model generalises to new places); below ``keep_competence``, context
-   spaces are added to each form one at a time while that helps by
-   ``context_gain`` (or reaches the keep threshold).  Then the candidates of
+   model generalises to new places, which planning needs; forms are compared
+   by their competence before the gates below, so a change form is waited for
+   while it has too few data to pass them); below ``keep_competence``, context
+   spaces are added one at a time while that helps by ``context_gain`` (or
+   reaches the keep threshold).  Then the candidates of
    the analysis are taken best score first, and one is kept when:
 
    * its competence is >= ``keep_competence``; it explains at least
      ``min_explained`` of the error of the best trivial prediction (no change,
      the mean change, or the mean value) and applies (has all its features
      observed) at ``coverage`` of its output's changes (else it scores 0);
-   * it is new: it explains a share ``novelty`` of its data that no active
-     model of Omega_j explains (robot <- cylinder_rel, a mirror of robot <-
-     actions, is not kept once robot <- actions explains the robot), or it
-     is *better*: its input is a space better explained by its own models
-     (share of the trivial error explained) than Omega_j is by its models,
-     and its score beats theirs on its data by ``context_gain``
-     (cylinder1_rel <- robot replaces cylinder1_rel <- actions: the robot is
-     what the primitives move, cylinder1_rel also moves with the cylinder);
-   * its input is commandable on its data: C_i's own models predict C_i's
-     change within ``COMMAND_TOLERANCE`` of its size on ``commandable`` of
-     the candidate's data points (cylinder <- cylinder_rel, whose input moves
-     with the output itself, is not kept: moving cylinder_rel by moving the
-     robot does not push);
-   * its input is not an *alias*: when C_i moves because another space C_k
-     moves (C_i has a model C_i <- C_k), the same model from C_k must not
-     score within ``context_gain`` of it on its data (cylinder2 <-
-     cylinder1_rel is the push cylinder2 <- robot seen through
-     cylinder1_rel = cylinder1 - robot).
+   * its input is no *mirror* of the output and is commandable (both checked
+     before any context search): a linear map of the output's change predicts
+     the input's change at less than a share ``mirror`` of the input's changes
+     (:meth:`~sgim.chime.scoring.Measures.mirrors`: cylinder1_rel = cylinder1 -
+     robot mirrors the robot while cylinder 1 stays put, cylinder1_rel_button
+     mirrors cylinder1, cylinder1_rel_cylinder2 moves with cylinder 1 at half
+     its changes; a hand carrying a pen is no mirror of the pen, it moves alone
+     most of the time); and the input's own models explain its change at a
+     share ``commandable`` of the candidate's test rows (cylinder1 <-
+     cylinder1_rel is not kept: cylinder1_rel moves there because cylinder 1
+     moves, which its model does not say);
+   * it is new: it explains a share ``novelty`` of its data (test rows) that
+     no active model of Omega_j explains, a point being *explained* when the
+     model's error there is smaller than that of predicting no change by the
+     share ``min_explained``; or it is *better*: its input is a space better
+     explained by its own models (share of the trivial error explained) than
+     Omega_j is by its models, and its score beats theirs on its data (the
+     beaten ones are then dropped: cylinder2 <- robot | cylinder2_rel@start
+     replaces cylinder2 <- actions | robot@start);
+   * its input is not an *alias*: the same model from another controllable
+     space C_k better explained than C_i must not score within
+     ``context_gain`` of it on its data (cylinder2 <- cylinder1_rel is the push
+     cylinder2 <- robot seen through cylinder1_rel = cylinder1 - robot: the
+     robot is what the primitives move, cylinder1_rel also moves with
+     cylinder 1).
 
    A candidate is scored once its pair has ``min_data`` points where input and
    output changed, or, for a rare output (changed fewer than ``min_data``
@@ -147,9 +156,13 @@ class Analysis(Measures):
         of any of them with one more context space (among the ``SCREENED`` that best explain its residuals, see
         :meth:`screened`), then of that one, while it improves by ``context_gain`` or reaches
         ``keep_competence`` (up to ``max_context``); with ``form``, variants are compared by
-        :meth:`form_score`.  Returns (spec, competence, data) or None."""
+        :meth:`form_score` of their competence before the gates (so the change form, which planning needs, is
+        waited for while it has too few data to pass them).  Returns (spec, competence, data) or None."""
         ms, p = self.models, self.p
-        rank = (lambda sp, c: self.form_score(sp, c)) if form else (lambda sp, c: c)
+
+        def rank(spec, comp, data):      # forms by their competence before the gates: a change form is waited for
+            return self.form_score(spec, self.competence(data)) if form else comp
+
         best = None
         current = starts
         while budget[0] > 0 and current and len(current[0][0].context) < p.max_context:
@@ -161,12 +174,11 @@ class Analysis(Measures):
                         break
                     cand = spec.with_context(c)
                     got = self.score(cand, budget)
-                    if got is not None and (step is None or rank(cand, got[0]) > rank(step[0], step[1])):
+                    if got is not None and (step is None or rank(cand, *got) > rank(*step)):
                         step = (cand, got[0], got[1])
-            now = max(rank(sp, c) for sp, c, _ in current)
+            now = max(rank(*t) for t in current)
             comp = max(c for _, c, _ in current)
-            if step is None or not (rank(step[0], step[1]) >= now + p.context_gain
-                                    or comp < p.keep_competence <= step[1]):
+            if step is None or not (rank(*step) >= now + p.context_gain or comp < p.keep_competence <= step[1]):
                 break
             best = step
             current = [step]
@@ -198,7 +210,7 @@ class Analysis(Measures):
 
     def _candidate(self, i: str, j: str, budget: list[int]):
         """The best candidate model j <- i: (spec, competence, data); None when none could be scored or the pair is
-        not worth a model (its input mirrors the output, or is not commandable, on the pair's data)."""
+        not worth a model (its input mirrors the output on the pair's data)."""
         scored = []
         for relative in (True, False):
             spec = ModelSpec(i, j, (), relative)
@@ -210,7 +222,7 @@ class Analysis(Measures):
             return None
         if i != ACTIONS and (self.mirrors(i, scored[0][2]) or self.commandable(i, scored[0][2]) < self.p.commandable):
             return None
-        best = max(scored, key=lambda t: self.form_score(t[0], t[1]))
+        best = max(scored, key=lambda t: self.form_score(t[0], self.competence(t[2])))
         if best[1] < self.p.keep_competence and self.p.max_context > 0:
             found = self.with_context(scored, budget, form=True)
             if found is not None:
@@ -256,8 +268,7 @@ class Analysis(Measures):
         rows = test_rows(data, p.window)
         others = ms.models_of(j)
         if others and self.novelty(data, others) < p.novelty:
-            better = (i != ACTIONS and known(i) > known(j)
-                      and all(score >= self.cross(o, rows) + p.context_gain for o in others))
+            better = i != ACTIONS and known(i) > known(j) and all(score > self.cross(o, rows) for o in others)
             if not better:
                 return False
         if i == ACTIONS:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-COMMAND_TOLERANCE = 0.5   # an input is commanded at a data point when its model predicts its change within this share of it
+MIRROR_TOLERANCE = 0.5    # a mirror's change is predicted from the output's within this share of it
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,7 @@ class Params:
     novelty: float
     coverage: float
     commandable: float
+    mirror: float
     observables: tuple[str, ...]
     max_context: int
     max_plan_length: int

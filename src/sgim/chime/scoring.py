@@ -11,7 +11,7 @@ import numpy as np
 
 from .data import ModelData
 from .models import ACTIONS, ModelSpec, context_value, forward_errors, forward_residuals, model_competence, test_rows
-from .params import COMMAND_TOLERANCE
+from .params import MIRROR_TOLERANCE
 
 SCREENED = 3        # context spaces scored in full at each step of a context search, after the screen
 SCREEN_K = 5        # test rows whose residuals predict a row's in the screen
@@ -109,33 +109,41 @@ class Measures:
         return best
 
     def commandable(self, space: str, data: ModelData) -> float:
-        """Share of the test rows of ``data`` where a model of ``space`` predicts that space's change within
-        ``COMMAND_TOLERANCE`` of its size (normalised units)."""
-        store = self.models.store
+        """Share of the test rows of ``data`` (where its output changed) at which a model of ``space`` explains
+        that space's change (see :meth:`explains`): the input can be commanded where the output moves
+        (cylinder1_rel cannot: it moves there because cylinder 1 does, which its model does not say)."""
         rows = test_rows(data, self.p.window)
-        sp = self.models.spaces[space]
-        size = np.linalg.norm((store.after[space][rows] - store.before[space][rows]) / sp.range, axis=1)
         ok = np.zeros(rows.size, dtype=bool)
         for o in self.models.models_of(space):
-            ok |= self.errors(o.data, rows) <= COMMAND_TOLERANCE * size
+            ok |= self.explains(self.errors(o.data, rows), space, rows)
         return float(ok.mean()) if rows.size else 0.0
 
     def novelty(self, data: ModelData, others) -> float:
-        """Share of the data points (test rows) of ``data`` that its model explains and none of ``others`` does."""
-        p = self.p
-        rows = test_rows(data, p.window)
+        """Share of the data points (test rows) of ``data`` that its model explains and none of ``others`` does
+        (see :meth:`explains`)."""
+        rows = test_rows(data, self.p.window)
         if not rows.size:
             return 0.0
-        mine = model_competence(self._errors_at_test_rows(data, rows), p.slope) >= p.keep_competence
+        mine = self.explains(self._errors_at_test_rows(data, rows), data.spec.output, rows)
         known = np.zeros(rows.size, dtype=bool)
         for o in others:
-            known |= model_competence(self.errors(o.data, rows), p.slope) >= p.keep_competence
+            known |= self.explains(self.errors(o.data, rows), data.spec.output, rows)
         return float(np.mean(mine & ~known))
+
+    def explains(self, errors: np.ndarray, space: str, rows: np.ndarray) -> np.ndarray:
+        """Whether a model's errors at store ``rows`` explain the change of ``space`` there: smaller than the
+        error of predicting no change, ``|delta u|``, by the share ``min_explained`` (a model that predicts
+        nothing explains no push); where the space had no value before (an event), a competence of its error
+        of at least ``keep_competence``."""
+        store, sp = self.models.store, self.models.spaces[space]
+        still = np.linalg.norm((store.after[space][rows] - store.before[space][rows]) / sp.range, axis=1)
+        loose = model_competence(errors, self.p.slope) >= self.p.keep_competence
+        return np.where(np.isfinite(still), errors <= (1.0 - self.p.min_explained) * still, loose)
 
     def mirrors(self, space: str, data: ModelData) -> bool:
         """Whether the input ``space`` of ``data``'s candidate is a view of its output: on the candidate's newest
         ``window`` data points (where the input changed) a linear map of the output's change predicts the input's
-        change within ``COMMAND_TOLERANCE`` of its size at ``commandable`` of them (robot and cylinder1_rel =
+        change within ``MIRROR_TOLERANCE`` of its size at ``mirror`` of them (robot and cylinder1_rel =
         cylinder1 - robot while cylinder 1 stays put; cylinder1 and cylinder1_rel_button = cylinder1 - button): a
         mirror moves because the output moves.  A hand that carries a pen is no mirror of it: the hand also
         moves without the pen."""
@@ -148,8 +156,8 @@ class Measures:
             return False
         A = np.concatenate([dj[ok], np.ones((int(ok.sum()), 1))], axis=1)
         fit = A @ np.linalg.lstsq(A, di[ok], rcond=None)[0]
-        close = np.linalg.norm(fit - di[ok], axis=1) <= COMMAND_TOLERANCE * np.linalg.norm(di[ok], axis=1)
-        return float(close.sum()) >= self.p.commandable * len(rows)
+        close = np.linalg.norm(fit - di[ok], axis=1) <= MIRROR_TOLERANCE * np.linalg.norm(di[ok], axis=1)
+        return float(close.sum()) >= self.p.mirror * len(rows)
 
     def pair_count(self, i: str, j: str) -> int:
         """Transitions where ``j`` changed, and ``i`` too (any for the primitives)."""
