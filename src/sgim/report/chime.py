@@ -47,13 +47,14 @@ def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> 
     for n in nodes:
         g.add_node(n, level=level[n])
     pos = nx.multipartite_layout(g, subset_key="level", align="horizontal", scale=1.0)
-    fig, ax = plt.subplots(figsize=(9, 6.5))
+    widest = max(list(level.values()).count(v) for v in set(level.values()))
+    fig, ax = plt.subplots(figsize=(max(9.0, 2.3 * widest), 7.5))
     modelled = {m.spec.output for m in active} | {ACTIONS}
     for n, (x, y) in pos.items():
         ok = n in modelled
         colour = "#fde0c5" if n == ACTIONS else ("#deebf7" if ok else "#f0f0f0")
         edge = "#e6550d" if n == ACTIONS else ("#3182bd" if ok else "#bdbdbd")
-        ctl = " (controllable)" if n in models.controllable else ""
+        ctl = "\n(controllable)" if n in models.controllable else ""
         ax.text(x, y, n + ctl, ha="center", va="center", fontsize=9, color="#222" if ok else "#999",
                 bbox=dict(boxstyle="round,pad=0.5", fc=colour, ec=edge, lw=1.5), zorder=3)
         if n in notes:
@@ -65,7 +66,7 @@ def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> 
                     arrowprops=dict(arrowstyle="-|>", color="#444", lw=1.6, shrinkA=8, shrinkB=8,
                                     connectionstyle="arc3,rad=0.06"))
         form = "change" if m.spec.relative else "value"
-        ax.text(0.5 * (x0 + x1) + 0.02, 0.5 * (y0 + y1), f"#{m.id} {form}\ncomp {m.competence:.2f}\nfrom ep {m.created}",
+        ax.text(0.65 * x0 + 0.35 * x1 + 0.01, 0.65 * y0 + 0.35 * y1, f"#{m.id} {form}\ncomp {m.competence:.2f}\nfrom ep {m.created}",
                 fontsize=7, color="#333", ha="left", va="center", zorder=4,
                 bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))
     for a, b in dotted:
@@ -120,7 +121,7 @@ def timeline_figure(models, episodes: int, path: Path, title: str = "") -> Path:
     bottom.set_xlim(0, max(episodes, 1))
     bottom.set_xlabel("episode")
     bottom.grid(alpha=0.3)
-    bottom.legend(fontsize=7, loc="upper left", ncol=4)
+    bottom.legend(fontsize=7, loc="lower right", ncol=4)
     fig.suptitle((title + "\n" if title else "") + "timeline of discoveries", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
