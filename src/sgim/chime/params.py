@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+COMMAND_TOLERANCE = 0.5   # an input is commanded at a data point when its models predict its change within this share of it
 MIRROR_TOLERANCE = 0.5    # a mirror's change is predicted from the output's within this share of it
 
 

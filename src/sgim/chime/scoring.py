@@ -11,7 +11,7 @@ import numpy as np
 
 from .data import ModelData
 from .models import ACTIONS, ModelSpec, context_value, forward_errors, forward_residuals, model_competence, test_rows
-from .params import MIRROR_TOLERANCE
+from .params import COMMAND_TOLERANCE, MIRROR_TOLERANCE
 
 SCREENED = 3        # context spaces scored in full at each step of a context search, after the screen
 SCREEN_K = 5        # test rows whose residuals predict a row's in the screen
@@ -109,13 +109,16 @@ class Measures:
         return best
 
     def commandable(self, space: str, data: ModelData) -> float:
-        """Share of the test rows of ``data`` (where its output changed) at which a model of ``space`` explains
-        that space's change (see :meth:`explains`): the input can be commanded where the output moves
-        (cylinder1_rel cannot: it moves there because cylinder 1 does, which its model does not say)."""
+        """Share of the test rows of ``data`` (where its output changed) at which a model of ``space`` predicts
+        that space's change within ``COMMAND_TOLERANCE`` of its size: the input can be commanded where the
+        output moves (cylinder1_rel cannot: it moves there because cylinder 1 does, which its model does not
+        say)."""
+        store = self.models.store
         rows = test_rows(data, self.p.window)
+        size = np.linalg.norm((store.after[space][rows] - store.before[space][rows]) / self.models.spaces[space].range, axis=1)
         ok = np.zeros(rows.size, dtype=bool)
         for o in self.models.models_of(space):
-            ok |= self.explains(self.errors(o.data, rows), space, rows)
+            ok |= self.errors(o.data, rows) <= COMMAND_TOLERANCE * size
         return float(ok.mean()) if rows.size else 0.0
 
     def novelty(self, data: ModelData, others) -> float:
