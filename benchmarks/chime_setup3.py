@@ -272,9 +272,17 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
                 p = mannwhitneyu(per["chime"], per[a], alternative="less").pvalue
                 tests.append(f"{a} {p:.3f}")
         lines.append(f"| {space} | " + " | ".join(mean_sem(per[a]) for a in algos) + f" | {', '.join(tests)} |")
+    lines += ["", "Object goals, error per seed (CHIME; doing nothing: " + ", ".join(
+        f"{k} {np.mean(start_distances()[k] / 400.0):.3f}" for k in OBJECTS) + "):", "",
+              "| space | " + " | ".join(f"seed {r['seed']}" for r in runs.get("chime", [])) + " |",
+              "|---|" + "---:|" * len(runs.get("chime", []))]
+    for space in OBJECTS + ("button",):
+        lines.append(f"| {space} | " + " | ".join(f"{r['evals'][str(episodes)]['error'][space]:.3f}"
+                                                   for r in runs.get("chime", [])) + " |")
+    lines.append("")
     points = sorted({int(t) for a in algos for r in runs[a] for t in r["evals"]})
     if len(points) > 1:
-        lines += ["", "Test error at each evaluation (mean +- sem over seeds):", "",
+        lines += ["Test error at each evaluation (mean +- sem over seeds):", "",
                   "| space | algorithm | " + " | ".join(f"ep {t}" for t in points) + " |", "|---|---|" + "---:|" * len(points)]
         for space in spaces:
             for a in algos:

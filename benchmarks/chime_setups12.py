@@ -59,7 +59,7 @@ def one_run(args: tuple) -> str:
               "changed": {k: int(v.sum()) for k, v in changed.items()},
               "pairs": {f"{j} <- {i}": int((changed[i] & changed[j]).sum()) for j in names for i in names if i != j},
               "events": learner.models.summary(), "active": learner.models.active_models(),
-              "min_data": learner.models.params["min_data"]}
+              "min_data": learner.models.params.min_data}
     from sgim.report.chime import hierarchy_figure, timeline_figure
 
     title = f"chime on {env_name}, seed {seed}, {episodes} episodes"
