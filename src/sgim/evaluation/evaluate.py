@@ -1,4 +1,4 @@
-"""Evaluation: exploitation on fixed test goals (DESIGN.md section 5).
+"""Evaluation: exploitation on fixed test goals (paper section 2.2; docs/design.md).
 
 For every test goal w of every space the learner gives its best means, an
 action or a procedure (no noise, no learning, memory unchanged); the environment executes it from a
@@ -41,7 +41,7 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
              distances: dict | None = None) -> dict[str, SpaceScore]:
     """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's);
     a ``distances`` dict receives each space's per-goal normalised distances."""
-    env = env if env is not None else type(learner.env)(**learner.env.parameters())
+    env = env if env is not None else learner.env.clone()
     scores: dict[str, SpaceScore] = {}
     for space_name, g in goals.items():
         space = env.outcome_spaces[space_name]

@@ -3,9 +3,9 @@
 An environment draws nothing: ``env.record_episode(actions)`` resets it, runs the
 compound action and returns the :class:`~sgim.envs.Observation` whose ``trace``
 holds what happened (the arm's path, grabs, strokes, sounds, bodies).  The
-renderer registered for the environment's name in :data:`RENDERERS` draws it;
-an environment without one gets :func:`draw_outcomes` (every outcome space's
-reached point in its box).  :func:`write_sound` writes the sounds an episode
+renderer registered in :data:`RENDERERS` for the environment's class (or the
+nearest base class) draws it; an environment without one gets
+:func:`draw_outcomes` (every outcome space's reached point in its box).  :func:`write_sound` writes the sounds an episode
 made to a WAV file, for an environment with a ``waveform(observation,
 sample_rate)`` (Setup2).
 """
@@ -18,6 +18,11 @@ from typing import Callable
 
 import numpy as np
 
+from ..envs.arm_pen_joysticks import ArmPenJoysticks
+from ..envs.arm_sounds import ArmSounds
+from ..envs.gymnasium import GymnasiumEnv
+from ..envs.mobile_push import MobilePush
+from ..envs.simple_arm import SimpleArm
 from ..envs.sound import note_name
 from ..files import atomic_path
 from .draw import _pyplot, mark_goal, save_figure
@@ -27,7 +32,7 @@ def render(env, actions: np.ndarray, path: str | Path, title: str = "", goal=Non
     """Reset ``env``, execute ``actions`` and draw the episode to the PNG ``path``; ``goal`` = (space, raw goal),
     when given, is marked where the drawing can show it."""
     obs = env.record_episode(actions)
-    draw = RENDERERS.get(env.name, draw_outcomes)
+    draw = next((RENDERERS[c] for c in type(env).__mro__ if c in RENDERERS), draw_outcomes)
     return draw(env, obs, Path(path), title, goal)
 
 
@@ -197,11 +202,19 @@ def draw_arm_sounds(env, obs, path: Path, title: str = "", goal=None) -> Path:
     the sounds made (pitch against strike time, marker size by intensity; the tune when reached);
     ``goal`` = (space, raw goal) is marked where it is a place (hand, an object, where a sound is struck)."""
     plt = _pyplot()
+    fig, (ax, notes) = plt.subplots(1, 2, figsize=(10.5, 5.2), gridspec_kw={"width_ratios": [3, 2]})
+    n, sounds = _sounds_table(ax, env, obs, title, goal), obs.trace["sounds"]
+    _sounds_made(notes, env, obs, n, sounds)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _sounds_table(ax, env, obs, title: str, goal) -> int:
+    """Setup2's table: board, reach, hand paths, objects carried, at reset and at the end, where sounds were
+    struck, the goal; returns the number of primitives."""
     from matplotlib.patches import Circle, Rectangle
 
-
     colours = (_BLUE, _GREEN)
-    fig, (ax, notes) = plt.subplots(1, 2, figsize=(10.5, 5.2), gridspec_kw={"width_ratios": [3, 2]})
     x0, y0, x1, y1 = env.board
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="#fbe9c9", ec="#c08a3e", lw=1.2,
                            label="sounding board"))
@@ -235,7 +248,13 @@ def draw_arm_sounds(env, obs, path: Path, title: str = "", goal=None) -> Path:
         elif space == "tune":
             mark_goal(ax, [env.placement_of(o, s) for o, s in zip(("blue", "green"), np.reshape(g, (2, 2)))])
     _table(ax, env.reach, title or f"{env.name}: {n} primitive(s), {len(sounds)} sound(s)")
+    return n
 
+
+def _sounds_made(notes, env, obs, n: int, sounds: list) -> None:
+    """Setup2's sounds: pitch against strike time, marker size by intensity, each object's range, the tune."""
+    colours = (_BLUE, _GREEN)
+    i_lo, i_hi = env.sound_low[0, 1], env.sound_high[0, 1]
     for j, name in enumerate(("blue", "green")):
         lo, hi = env.sound_low[j, 0], env.sound_high[j, 0]
         notes.axhspan(lo, hi, color=colours[j], alpha=0.08)
@@ -264,8 +283,6 @@ def draw_arm_sounds(env, obs, path: Path, title: str = "", goal=None) -> Path:
     notes.scatter([], [], s=30, color="grey", label=f"{i_lo:.0f} dB")
     notes.scatter([], [], s=300, color="grey", label=f"{i_hi:.0f} dB")
     notes.legend(loc="lower right", fontsize=7, title="intensity", title_fontsize=7, labelspacing=1.2)
-    fig.tight_layout()
-    return save_figure(fig, path)
 
 
 def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
@@ -332,10 +349,46 @@ def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
     return save_figure(fig, path)
 
 
-RENDERERS: dict[str, Callable] = {
-    "arm-pen-joysticks": draw_arm_pen_joysticks,
-    "arm-sounds": draw_arm_sounds,
-    "mobile-push": draw_mobile_push,
-    "simple-arm": draw_simple_arm,
+def draw_paths(env, obs, path: Path, title: str = "", goal=None) -> Path:
+    """An environment that records each outcome's path (``trace["outcomes"]``, e.g. Gymnasium's, per control
+    step): one panel per outcome space, the path of its first two coordinates from start (o) to end (*) in
+    the space's box, the goal marked in its space."""
+    plt = _pyplot()
+    paths = obs.trace["outcomes"]
+    spaces = [env.outcome_spaces[k] for k in paths]
+    fig, axes = plt.subplots(1, len(spaces), figsize=(4.4 * len(spaces), 4.6), squeeze=False)
+    for ax, space in zip(axes.flat, spaces):
+        p = np.asarray(paths[space.name], float)
+        x, y = p[:, 0], p[:, 1] if p.shape[1] > 1 else np.zeros(len(p))
+        ax.plot(x, y, "-", color="#1f78b4", lw=1.5, label="path")
+        ax.plot(x[0], y[0], "o", mfc="none", mec="#1f78b4", ms=8, label="start")
+        ax.plot(x[-1], y[-1], "*", color="#ff7f00", ms=13, label="end")
+        lo, hi = space.low[:2].copy(), space.high[:2].copy()
+        if goal is not None and goal[0] == space.name:
+            g = np.asarray(goal[1], float)[:2]
+            mark_goal(ax, [[g[0], g[1] if g.size > 1 else 0.0]])
+            pad = 0.05 * (hi - lo)
+            lo, hi = np.minimum(lo, g - pad), np.maximum(hi, g + pad)
+        ax.set_xlim(lo[0], hi[0])
+        if space.dim > 1:
+            ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal" if space.dim > 1 else "auto")
+        ax.set_title(f"{space.name} ({'changed' if obs.changed[space.name] else 'unchanged'})", fontsize=10)
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left", fontsize=7)
+    fig.suptitle(title or f"{env.name}: the path of each outcome over the episode (axes: the space's box)",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+RENDERERS: dict[type, Callable] = {
+    ArmPenJoysticks: draw_arm_pen_joysticks,
+    ArmSounds: draw_arm_sounds,
+    MobilePush: draw_mobile_push,
+    SimpleArm: draw_simple_arm,
+    GymnasiumEnv: draw_paths,
 }
-"""The renderer of each environment, by name; :func:`draw_outcomes` for any other."""
+"""The renderer of each environment class (a subclass takes its base's); :func:`draw_outcomes` for any other."""
