@@ -106,14 +106,15 @@ def test_every_algorithm_and_environment_round_trips(algo, env):
 
 
 def test_chime_round_trip_past_its_models_trees():
-    """CHIME's model data search a k-d tree from 512 points on: a checkpoint keeps the points it was built on,
-    so the restored learner asks the same tree (it was rebuilt over other rows, and the runs parted)."""
-    straight = make_learner("chime", "mobile-push", seed=5).run(300)
-    cut = make_learner("chime", "mobile-push", seed=5).run(200)
-    assert max(len(m.data.rows) for m in cut.models.models) > 512
+    """CHIME's model data search an NNIndex (a k-d tree over the first points and a buffer of the newest): a
+    checkpoint keeps the points the tree was built on, so the restored learner asks the same tree, and its
+    cached local fits (were the tree rebuilt over other rows, the runs would part)."""
+    straight = make_learner("chime", "mobile-push", seed=5).run(200)
+    cut = make_learner("chime", "mobile-push", seed=5).run(130)
+    assert any(0 < m.data.index.n_tree < m.data.index.n for m in cut.models.models)
     restored = ck.decode(*ck.encode(cut))
-    restored.run(100)
-    assert np.array_equal(straight.memory.actions[:300], restored.memory.actions[:300])
+    restored.run(70)
+    assert np.array_equal(straight.memory.actions[:200], restored.memory.actions[:200])
     assert_same_learner(straight, restored)
 
 

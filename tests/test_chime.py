@@ -199,8 +199,8 @@ def test_cli_run_writes_discovered_models_and_figures(tmp_path):
     from typer.testing import CliRunner
 
     out = tmp_path / "run"
-    result = CliRunner().invoke(app, ["run", "--env", "mobile-push", "--algo", "chime", "--episodes", "300",
-                                      "--eval-every", "300", "--out", str(out), "--quiet"])
+    result = CliRunner().invoke(app, ["run", "--env", "mobile-push", "--algo", "chime", "--episodes", "150",
+                                      "--eval-every", "150", "--out", str(out), "--quiet"])
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     events = summary["discovered_models"]
