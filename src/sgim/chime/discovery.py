@@ -9,9 +9,11 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
    higher models, the paper's Omega_cont) once one of its models has held
    competence >= ``controllable_competence`` for ``controllable_hold``
    episodes.
-3. *Drop* a model whose competence has stayed below ``disable_competence``
-   for ``disable_hold`` episodes without rising by ``disable_progress`` over
-   that time (useless), or that is *beaten*: it explains less than a share
+3. *Drop* a model whose competence has stayed below ``disable_competence``,
+   or that has explained less than ``min_explained`` of the trivial
+   prediction's error (the gate a candidate passes to be kept: a push model
+   without context predicts "nothing moves"), for ``disable_hold`` episodes
+   without rising by ``disable_progress`` over that time (useless), or that is *beaten*: it explains less than a share
    ``novelty`` of its own data that the other active models of its output do
    not explain, and one of them scores better on its data.  A data point is
    *explained* by a model when the competence of its error there,
@@ -127,7 +129,7 @@ class Analysis(Measures):
     def _drop(self, episode: int) -> None:
         ms, p = self.models, self.p
         for m in sorted(ms.active(), key=lambda m: m.score(p.context_gain)):
-            if m.competence < p.disable_competence:
+            if m.competence < p.disable_competence or self.competence(m.data, explained=True)[1] < p.min_explained:
                 if m.low_since is None:
                     m.low_since = episode
                     m.low_start = m.competence
