@@ -15,6 +15,9 @@ sgim-pb    IM-PB + mimic an action / emulate a procedure,      static       proc
            per teacher and kind it offers
 chime      action-space exploration, outcome-space             dynamic      planning
            exploration (sgim.chime)                            (emerging)
+sgim-saht  CHIME's two + procedure babbling over the           dynamic      planning and
+           discovered tasks + mimic / emulate per teacher      (emerging)   procedures, closed
+           (where the env has teachers)                                     loop (chime.unified)
 =========  ==================================================  ===========  ==================
 
 An algorithm with a dynamic task set also builds the learner's ``models``
@@ -101,8 +104,8 @@ def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
     return autonomous + social
 
 
-def _chime_models(c: dict, env: Environment, seed: int):
-    from .chime import ModelSet, Params
+def _chime_models(c: dict, env: Environment, seed: int, unified: bool = False):
+    from .chime import ModelSet, Params, UnifiedTasks
 
     for key in ("chime.max_plan_length", "chime.random_length"):
         if c[key] > c["explore.max_primitives"]:
@@ -110,13 +113,37 @@ def _chime_models(c: dict, env: Environment, seed: int):
     for name in c["chime.observables"]:
         if name not in env.outcome_spaces:
             raise ConfigError(f"chime.observables: unknown observable {name!r}; observables: {', '.join(env.outcome_spaces)}")
-    return ModelSet(Params.from_config(c), seed)
+    return (UnifiedTasks if unified else ModelSet)(Params.from_config(c), seed)
 
 
 def _chime(c: dict, env: Environment, seed: int, models) -> list[Strategy]:
     from .chime import ActionSpaceExploration, OutcomeSpaceExploration
 
     return [ActionSpaceExploration(models, c["chime.random_length"]), OutcomeSpaceExploration(models, c["explore.noise"])]
+
+
+def _saht_models(c: dict, env: Environment, seed: int):
+    return _chime_models(c, env, seed, unified=True)
+
+
+def _sgim_saht(c: dict, env: Environment, seed: int, models) -> list[Strategy]:
+    from .chime import DiscoveredProcedureBabbling
+
+    if len(env.outcome_spaces) < 2:
+        raise ConfigError(f"procedures decompose a goal into subgoals of other outcome spaces; {env.name} has one "
+                          f"({', '.join(env.outcome_spaces)}): use chime there")
+    try:
+        procedure = DiscoveredProcedureBabbling(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    social: list[Strategy] = []
+    if check_teachers(c, env.outcome_spaces):                    # only where the environment has teachers
+        for t in _teachers(c, env, seed, ("action", "procedure")):
+            if "action" in t.kinds:
+                social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
+            if "procedure" in t.kinds:
+                social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
+    return _chime(c, env, seed, models) + [procedure] + social
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -134,6 +161,9 @@ ALGORITHMS: dict[str, Algorithm] = {
                   _sgim_pb, {"explore.max_primitives": 4}),
         Algorithm("chime", "CHIME: models discovered from data (tasks emerge), closed-loop planning through them",
                   _chime, {"explore.max_primitives": 10}, models=_chime_models),
+        Algorithm("sgim-saht", "SGIM-SAHT: CHIME's emerging tasks and plans + procedure babbling over them + "
+                  "choosing who, what and when to imitate, in one learner", _sgim_saht,
+                  {"explore.max_primitives": 10}, models=_saht_models),
     ]
 }
 
@@ -145,6 +175,7 @@ UNUSED: dict[str, tuple[str, ...]] = {
     "im-pb": ("teacher.", "chime."),
     "sgim-pb": ("chime.",),
     "chime": ("procedure.", "teacher."),
+    "sgim-saht": (),
 }
 """Keys (or key prefixes) an algorithm never reads: random has no goals, only IM-PB and SGIM-PB have
 procedures, only the SGIM algorithms ask teachers, only CHIME has models."""

@@ -23,10 +23,13 @@ memory's best means) or dynamic (CHIME's models, :mod:`sgim.chime`); both
 implement :class:`TaskSet`.  Two more hooks serve CHIME, each a no-op for
 the static algorithms:
 
-* closed-loop execution: an :class:`~sgim.strategies.Attempt` with ``run`` is
-  executed by ``run(env, context)`` after the reset (step by step, observing
-  between primitives) and returns the compound action it executed and the final
-  observation; the episode is recorded as one episode all the same;
+* execution (line 3) is the task set's ``execute(learner, attempt, context)``
+  after the reset: an :class:`~sgim.strategies.Attempt` with ``run`` is
+  executed by ``run(env, context)`` (step by step, observing between
+  primitives), which returns the compound action it executed and the final
+  observation; a dynamic task set runs every other attempt one primitive at a
+  time too, each a transition of its models; the episode is recorded as one
+  episode all the same;
 * a goal-less strategy with ``own_interest`` is chosen by the interest map
   like the others: the map holds a one-dimensional pseudo-task named after the
   strategy, whose progress sample after each of its episodes is its measure
@@ -74,6 +77,10 @@ class TaskSet(Protocol):
     def update(self, learner: "Learner", episode: int) -> None:
         """After each episode (its id), once it is in the memory; may add tasks with :meth:`Learner.add_task`."""
 
+    def execute(self, learner: "Learner", attempt: Attempt, context: dict):
+        """Alg. 1 line 3: run ``attempt`` in ``learner.env`` just reset to ``context``; (compound action
+        executed, final observation)."""
+
     def exploit_means(self, learner: "Learner", task: str, goals: np.ndarray) -> list[Means | None]:
         """For each raw goal of ``task``, the learner's best means (no noise, no learning), or None."""
 
@@ -95,6 +102,12 @@ class StaticTasks:
 
     def update(self, learner: "Learner", episode: int) -> None:
         pass
+
+    def execute(self, learner: "Learner", attempt: Attempt, context: dict):
+        """The compound action at once (a closed-loop attempt by its ``run``)."""
+        if attempt.run is not None:
+            return attempt.run(learner.env, context)
+        return attempt.actions, learner.env.execute(attempt.actions)
 
     def exploit_means(self, learner: "Learner", task: str, goals: np.ndarray) -> list[Means | None]:
         space = learner.env.outcome_spaces[task]
@@ -183,10 +196,7 @@ class Learner:
         strategy, task, goal = choice[0]
         attempt = self.attempt(strategy, task, goal)                             # line 2
         context = self.env.reset()
-        if attempt.run is None:
-            obs = self.env.execute(attempt.actions)                              # line 3
-        else:
-            attempt.actions, obs = attempt.run(self.env, context)               # line 3, closed loop
+        attempt.actions, obs = self.task_set.execute(self, attempt, context)     # line 3
         outcomes = {k: v[None] for k, v in obs.outcomes.items()}
         changed = {k: np.array([v]) for k, v in obs.changed.items()}
         self.learn(choice, [attempt], outcomes, changed, self.measure(choice, [attempt], outcomes, changed))  # 4-6

@@ -9,7 +9,8 @@
     hierarchy.py   the hierarchy H of the models: edges, cycles, levels
     inverse.py     the inverse of a model: one step towards a goal, direct or through a context
     planning.py    closed-loop execution and planning through the models
-    strategies.py  action-space and outcome-space exploration
+    strategies.py  action-space and outcome-space exploration; procedure babbling over discovered tasks
+    unified.py     SGIM-SAHT's task set: the model set with closed-loop procedures, kept plans, one chooser
 
 The figures of a run are in :mod:`sgim.report.chime`.
 """
@@ -18,7 +19,8 @@ from .models import ACTIONS, ModelSpec, model_competence
 from .modelset import Model, ModelSet
 from .params import Params
 from .planning import Actuator, Planner
-from .strategies import ActionSpaceExploration, OutcomeSpaceExploration
+from .strategies import ActionSpaceExploration, DiscoveredProcedureBabbling, OutcomeSpaceExploration
+from .unified import UnifiedTasks
 
-__all__ = ["ACTIONS", "ActionSpaceExploration", "Actuator", "Model", "ModelSet", "ModelSpec", "OutcomeSpaceExploration",
-           "Params", "Planner", "model_competence"]
+__all__ = ["ACTIONS", "ActionSpaceExploration", "Actuator", "DiscoveredProcedureBabbling", "Model", "ModelSet",
+           "ModelSpec", "OutcomeSpaceExploration", "Params", "Planner", "UnifiedTasks", "model_competence"]

@@ -17,7 +17,7 @@ Every change is an event ``{episode, event, inputs, output, context, form,
 competence, model}`` with event in discovered, refined, controllable,
 dropped.
 
-The four hooks of a dynamic task set are ``start``, ``update``,
+The five hooks of a dynamic task set are ``start``, ``update``, ``execute``,
 ``exploit_means`` and ``exploit``.
 """
 
@@ -91,6 +91,13 @@ class ModelSet:
         first, every = self.params.analyse_from, self.params.analyse_every
         if n >= first and (n - first) % every == 0:
             self.analysis.analyse(learner, n)
+
+    def execute(self, learner, attempt, context: dict):
+        """Alg. 1 line 3: a closed-loop attempt by its ``run``; any other compound action one primitive at a
+        time, each recorded as a transition of the episode."""
+        if attempt.run is not None:
+            return attempt.run(learner.env, context)
+        return self.run_actions(learner.episode, attempt.actions, learner.env, context)
 
     def exploit_means(self, learner, space: str, goals: np.ndarray):
         """For each raw goal, a closed-loop means planning through the models (no noise, no learning);

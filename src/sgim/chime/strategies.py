@@ -1,4 +1,5 @@
-"""CHIME's two strategies (paper Table 2): action-space and outcome-space exploration.
+"""CHIME's two strategies (paper Table 2): action-space and outcome-space exploration; and SGIM-SAHT's
+procedure babbling over the discovered tasks.
 
 * ``action_space_exploration`` (goal-less): a random compound action of
   n ~ U{1..length} primitives, each uniform in A, executed one primitive at a
@@ -21,6 +22,7 @@ import functools
 
 import numpy as np
 
+from ..strategies import ProcedureBabbling, random_compound
 from ..strategies.base import Attempt, Strategy
 
 
@@ -58,5 +60,16 @@ class OutcomeSpaceExploration(Strategy):
     def attempt(self, learner, task, goal, rng):
         raw = learner.env.outcome_spaces[task].denormalise(goal)
         p = learner.env.action_space.dim
-        return Attempt(np.zeros((0, p)), run=functools.partial(self.models.run_goal, learner.episode, task, raw, rng,
-                                                               self.noise))
+        return Attempt(np.zeros((0, p)), info={"plan": (task, raw)},
+                       run=functools.partial(self.models.run_goal, learner.episode, task, raw, rng, self.noise))
+
+
+class DiscoveredProcedureBabbling(ProcedureBabbling):
+    """sigma_procedure over the discovered tasks (SGIM-SAHT): the subgoal spaces are drawn among the tasks
+    discovered so far; while the task is the only one, a procedure has no subgoal space and one random
+    primitive is tried instead."""
+
+    def attempt(self, learner, task, goal, rng):
+        if len(learner.tasks) < 2:
+            return Attempt(random_compound(learner.env.action_space, 1, rng))
+        return super().attempt(learner, task, goal, rng)

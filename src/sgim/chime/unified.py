@@ -1,0 +1,161 @@
+"""SGIM-SAHT's task set: CHIME's models with procedures and teachers in one learner (the paper's future work).
+
+The tasks emerge as CHIME discovers models (:class:`~sgim.chime.modelset.ModelSet`, which this extends);
+on each one the interest map chooses among CHIME's two strategies, procedure babbling over the discovered
+tasks and each teacher's mimicry and emulation (:mod:`sgim.algorithms`, ``sgim-saht``).
+
+Execution (Alg. 1 line 3, :meth:`UnifiedTasks.execute`): every primitive that any strategy executes is a
+transition of the models' data.
+
+* A closed-loop attempt (a CHIME plan) runs as it is.
+* A procedure (procedure babbling, emulation of a teacher) reaches its subgoals (C_1, w_1) .. (C_L, w_L) in
+  turn, closed loop: subgoal i through the planner from where the robot is, within the
+  ``budget - used - (L - 1 - i)`` primitives the budget leaves it (``explore.max_primitives``); when the
+  planner proposes no step there, the subgoal's recorded means is replayed (its part of the resolution:
+  an episode's compound action, a nested procedure's, or the random primitive tried where nothing was known).
+  A subgoal reached by the planner records no means (code -1): no recorded procedure is credited through it.
+* Any other compound action (mimicry of an action) runs one primitive at a time.
+
+A plan that succeeds becomes a procedure: a plan of outcome-space exploration for w_g in Omega_T that ends
+nearer w_g than any outcome the memory held (d < the nearest distance before the episode), in n >= L
+primitives, with an active model T <- C whose input C is an observable space (the most competent such), is
+recorded as the procedure ((C, c_1), .., (C, c_L)), c_j the value of C after the j-th of L near-equal chunks
+of the plan's primitives.  Procedure babbling then finds it (``d * gamma^n`` among T's procedures of spaces
+(C, .., C)) and perturbs it: the paper's "optimise directly these sequences".
+
+Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost:
+
+* the recorded episode of least ``d * gamma^n`` among the k nearest outcomes of Omega_T (credited to the
+  procedure of its tree that decomposes T, when one does: a procedure as it was executed);
+* the plan through the models: cost = the distance its first step is predicted to leave, from the world
+  after a reset of a copy of the learner's environment (the distance there when no model proposes a step).
+
+H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p}}}``, m = 1
+for an edge of the models' H (an active model of the task with ``space`` as input or ``@start`` context),
+p = the summed share ``P(best decomposition)`` (:meth:`sgim.hierarchy.Hierarchy.table`) of the task's
+procedure pairs of at least ``min_share`` that use ``space``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..competence import normalised_distance
+from ..procedures import Means, Resolution
+from ..spaces import Procedure
+from .models import ACTIONS
+from .modelset import ModelSet, _Exploit
+from .planning import Actuator, Planner
+
+
+class UnifiedTasks(ModelSet):
+    """CHIME's dynamic task set with closed-loop procedures, kept plans and one exploitation chooser (see the
+    module docstring)."""
+
+    # ------------------------------------------------------------ execution
+    def execute(self, learner, attempt, context: dict):
+        if attempt.procedure is not None and attempt.run is None:
+            return self.run_procedure(learner, attempt, context)
+        if attempt.run is None or "plan" not in attempt.info:
+            return super().execute(learner, attempt, context)
+        task, goal = attempt.info["plan"]
+        first = self.store.n
+        before = learner.memory.index[task].nearest_distance(self.spaces[task].normalise(goal))
+        actions, obs = attempt.run(learner.env, context)
+        if float(normalised_distance(self.spaces[task], goal, obs.outcomes[task])) < before:
+            self.keep_plan(learner, attempt, task, first)
+        return actions, obs
+
+    def run_procedure(self, learner, attempt, context: dict):
+        """The attempt's procedure, each subgoal reached closed loop (see the module docstring)."""
+        procedure = attempt.procedure
+        parts = self._parts(learner, attempt)
+        budget = learner.max_primitives
+        act = self.actuator(learner.env, context, budget, learner.episode)
+        sources = list(attempt.means)
+        L = len(procedure)
+        for i, (name, goal) in enumerate(zip(procedure.spaces, procedure.goals)):
+            allowed = budget - len(act.actions) - (L - 1 - i)
+            if allowed < 1:
+                break
+            used = len(act.actions)
+            if name in self.spaces and self.models_of(name):
+                act.budget = used + allowed
+                Planner(self).reach(act, name, np.asarray(goal, dtype=float))
+                act.budget = budget
+            if len(act.actions) > used:
+                sources[i] = None
+            else:
+                for a in parts[i][:allowed]:
+                    act.act(a)
+        attempt.means = tuple(sources)
+        return act.result()
+
+    def _parts(self, learner, attempt) -> list[np.ndarray]:
+        """The recorded means of each subgoal: the attempt's compound action cut by its resolution."""
+        lengths = []
+        for source in attempt.means:
+            if isinstance(source, Resolution):
+                lengths.append(len(source.actions))
+            elif source is None:
+                lengths.append(1)               # the random primitive of a subgoal with no known means
+            else:
+                lengths.append(int(learner.memory.n_primitives[int(source)]))
+        if sum(lengths) != len(attempt.actions):
+            raise ValueError(f"a procedure's compound action of {len(attempt.actions)} primitives does not match "
+                             f"its resolution ({lengths})")
+        return np.split(attempt.actions, np.cumsum(lengths)[:-1])
+
+    def keep_plan(self, learner, attempt, task: str, first: int) -> None:
+        """Record the successful plan of ``attempt`` (its transitions from row ``first``) as a procedure."""
+        rows = np.arange(first, self.store.n)
+        L = learner.memory.procedure_length
+        inputs = [m for m in self.models_of(task) if m.spec.input != ACTIONS]
+        if len(rows) < L or not inputs:
+            return
+        space = max(inputs, key=lambda m: m.competence).spec.input
+        ends = [chunk[-1] for chunk in np.array_split(rows, L)]
+        goals = tuple(np.array(self.store.after[space][r], dtype=float) for r in ends)
+        if not all(np.all(np.isfinite(g)) for g in goals):
+            return
+        attempt.procedure = Procedure((space,) * L, goals)
+        attempt.means = (None,) * L
+
+    # ------------------------------------------------------------ exploitation
+    def exploit_means(self, learner, space: str, goals: np.ndarray):
+        goals = np.atleast_2d(np.asarray(goals, dtype=float))
+        sp = learner.env.outcome_spaces[space]
+        recorded = learner.resolver.best_actions(space, sp.normalise(goals), learner.max_primitives)
+        if not self.models_of(space):
+            return recorded
+        env = learner.env.clone()
+        env.set_state(learner.env.get_state())
+        context = env.reset()
+        p = env.action_space.dim
+        out = []
+        for g, known in zip(goals, recorded):
+            act = Actuator(env, context, self.params.max_plan_length)
+            d_now = float(normalised_distance(self.spaces[space], g, act.state[space]))
+            prop = Planner(self).best_proposal(space, act, g)
+            predicted = d_now if prop is None else min(d_now, float(prop.predicted))
+            if known is None or predicted < known.cost:
+                out.append(Means(np.zeros((0, p)), predicted, run=_Exploit(self, space, g)))
+            else:
+                out.append(known)
+        return out
+
+    # ------------------------------------------------------------ H
+    def merged_hierarchy(self, learner, min_share: float = 0.25) -> dict[str, dict[str, dict[str, float]]]:
+        """H of the models and of the procedures in one graph (see the module docstring)."""
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        for task, used in sorted(self.edges()):
+            out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0})["models"] = 1.0
+        for task, pairs in learner.hierarchy.table(learner.tasks).items():
+            for pair, share in pairs.items():
+                if share < min_share:
+                    continue
+                for used in dict.fromkeys(pair.split(",")):
+                    if used != task:
+                        e = out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0})
+                        e["procedures"] = round(e["procedures"] + float(share), 4)
+        return out
