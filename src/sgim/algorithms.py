@@ -174,7 +174,7 @@ UNUSED: dict[str, tuple[str, ...]] = {
     "sgim-acts": ("procedure.", "chime."),
     "im-pb": ("teacher.", "chime."),
     "sgim-pb": ("chime.",),
-    "chime": ("procedure.", "teacher."),
+    "chime": ("procedure.", "teacher.", "chime.plan_record"),
     "sgim-saht": (),
 }
 """Keys (or key prefixes) an algorithm never reads: random has no goals, only IM-PB and SGIM-PB have

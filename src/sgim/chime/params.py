@@ -53,6 +53,7 @@ class Params:
     trust: float
     protect_weight: float
     reach_tolerance: float
+    plan_record: int
     gamma: float
 
     @classmethod

@@ -28,7 +28,11 @@ Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost
 * the recorded episode of least ``d * gamma^n`` among the k nearest outcomes of Omega_T (credited to the
   procedure of its tree that decomposes T, when one does: a procedure as it was executed);
 * the plan through the models: cost = the distance its first step is predicted to leave, from the world
-  after a reset of a copy of the learner's environment (the distance there when no model proposes a step).
+  after a reset of a copy of the learner's environment (the distance there when no model proposes a step),
+  or, when larger, the median distance the last ``chime.plan_record`` plans for goals of Omega_T reached
+  (:meth:`UnifiedTasks.plan_record`).  The one-step prediction alone is no plan's cost: a model through a
+  context (drawing <- hand | pen@start) predicts its step as if the context held, and on Setup1 after
+  2,000 episodes it predicted 0.18-0.55 for drawings the plans left at 2.0 (no stroke at all).
 
 H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p}}}``, m = 1
 for an edge of the models' H (an active model of the task with ``space`` as input or ``@start`` context),
@@ -128,6 +132,7 @@ class UnifiedTasks(ModelSet):
         recorded = learner.resolver.best_actions(space, sp.normalise(goals), learner.max_primitives)
         if not self.models_of(space):
             return recorded
+        floor = self.plan_record(learner, space)
         env = learner.env.clone()
         env.set_state(learner.env.get_state())
         context = env.reset()
@@ -137,12 +142,25 @@ class UnifiedTasks(ModelSet):
             act = Actuator(env, context, self.params.max_plan_length)
             d_now = float(normalised_distance(self.spaces[space], g, act.state[space]))
             prop = Planner(self).best_proposal(space, act, g)
-            predicted = d_now if prop is None else min(d_now, float(prop.predicted))
+            predicted = max(floor, d_now if prop is None else min(d_now, float(prop.predicted)))
             if known is None or predicted < known.cost:
                 out.append(Means(np.zeros((0, p)), predicted, run=_Exploit(self, space, g)))
             else:
                 out.append(known)
         return out
+
+    def plan_record(self, learner, space: str) -> float:
+        """The median distance d = -kappa ln comp(w_g) that the last ``plan_record`` plans (outcome-space
+        exploration) for goals of ``space`` reached; 0 before any."""
+        m = learner.memory
+        if "outcome_space_exploration" not in m.strategy_names:
+            return 0.0
+        n = m.n
+        mine = np.flatnonzero((m.strategy[:n] == m.strategy_names.index("outcome_space_exploration"))
+                              & (m.task[:n] == m.names.index(space)))[-self.params.plan_record:]
+        if mine.size == 0:
+            return 0.0
+        return float(np.median(-learner.scale * np.log(np.maximum(m.competence[mine], 1e-300))))
 
     # ------------------------------------------------------------ H
     def merged_hierarchy(self, learner, min_share: float = 0.25) -> dict[str, dict[str, dict[str, float]]]:

@@ -22,6 +22,7 @@
     OUT/teachers.png         share of each teacher per task over the run (when there are teachers)
     OUT/chime_hierarchy.png  CHIME: the discovered hierarchy of models (summary.json: discovered_models,
     OUT/chime_timeline.png   active_models); their competence and events over the run
+    OUT/hierarchy_merged.png sgim-saht: one H of model edges and procedure pairs (summary.json: hierarchy_merged)
 
 An existing non-empty OUT is never overwritten.  With ``resume=True`` a run
 folder continues from its newest good checkpoint (a corrupted one is reported
@@ -363,6 +364,8 @@ def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) ->
     if getattr(learner, "models", None) is not None:   # a dynamic task set (CHIME): every model event, the final models
         summary["discovered_models"] = learner.models.summary()
         summary["active_models"] = learner.models.active_models()
+    if hasattr(learner.models, "merged_hierarchy"):   # sgim-saht: H of the models and the procedures in one
+        summary["hierarchy_merged"] = learner.models.merged_hierarchy(learner)
     return summary
 
 
@@ -391,3 +394,7 @@ def _figures(out: Path, learner: Learner, summary: dict, metrics: pa.Table, run_
 
         hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title=title)
         timeline_figure(learner.models, run_table["episodes"], out / "chime_timeline.png", title=title)
+    if "hierarchy_merged" in summary:
+        from ..report.chime import merged_hierarchy_figure
+
+        merged_hierarchy_figure(summary["hierarchy_merged"], out / "hierarchy_merged.png", title=title)

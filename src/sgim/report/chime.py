@@ -1,4 +1,4 @@
-"""Figures of a CHIME run: the discovered hierarchy and the timeline of discoveries (PNG, in the run folder)."""
+"""Figures of a CHIME run: the discovered hierarchy and the timeline of discoveries; sgim-saht's merged H (PNG, in the run folder)."""
 
 from __future__ import annotations
 
@@ -120,3 +120,20 @@ def timeline_figure(models, episodes: int, path: Path, title: str = "") -> Path:
     fig.suptitle((title + "\n" if title else "") + "timeline of discoveries", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def merged_edges(merged: dict) -> dict[str, dict[str, float]]:
+    """{task: {space: weight}} of summary.json's ``hierarchy_merged``: 1 for a model edge, else the procedures'
+    summed P(best decomposition) of the pairs that use the space."""
+    return {task: {space: max(float(e.get("models", 0.0)), float(e.get("procedures", 0.0))) for space, e in used.items()}
+            for task, used in merged.items()}
+
+
+def merged_hierarchy_figure(merged: dict, path: Path, title: str = "") -> Path:
+    """sgim-saht's one H: an arrow task -> space for each model edge (100 %) and each procedure edge (its
+    P(best decomposition)), nodes by level."""
+    from .figures import hierarchy
+
+    label = "one H: model edges (100 %) and procedure pairs (P(best decomposition) >= 0.25)"
+    return hierarchy({label: merged_edges(merged)}, {label: "#2c7fb8"}, path,
+                     (title + ": " if title else "") + "hierarchy H of the models and of the procedures, task -> what it uses")

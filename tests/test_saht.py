@@ -1,0 +1,181 @@
+"""SGIM-SAHT: the unified learner runs on the three setups, every primitive of every strategy is a transition
+of the models, procedures reach their subgoals closed loop, a successful plan becomes a procedure, one
+exploitation chooser, the merged H, and a checkpoint that resumes identically."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from sgim import make_learner
+from sgim.chime import UnifiedTasks
+from sgim.competence import normalised_distance
+from sgim.spaces import Procedure
+from sgim.store import checkpoint as ck
+from sgim.strategies import Attempt
+from test_checkpoint import assert_same_learner, assert_same_run, assert_same_structure, sgim
+from toy_env import Chain
+
+FAST = {"chime.analyse_every": 10, "chime.controllable_hold": 40, "chime.min_data": 20}
+FEW = {f"teacher.{n}_teacher.demos": 5 for n in ("hand", "pen", "joystick", "drawing", "character")}
+
+
+@pytest.fixture(scope="module")
+def chain():
+    """sgim-saht on the chain toy (a <- primitives, b <- a), 200 episodes (shared: tests only read it)."""
+    return make_learner("sgim-saht", Chain(), seed=0, overrides={**FAST, "chime.max_context": 0}).run(200)
+
+
+def transitions_are_primitives(learner):
+    m, n = learner.memory, learner.memory.n
+    return learner.models.store.n == int(m.n_primitives[:n].sum())
+
+
+def test_tasks_emerge_and_every_primitive_of_every_strategy_is_a_transition(chain):
+    learner = chain
+    m, n = learner.memory, learner.memory.n
+    assert isinstance(learner.models, UnifiedTasks)
+    assert learner.tasks == list(dict.fromkeys(e["output"] for e in learner.models.events if e["event"] == "discovered"))
+    assert set(learner.tasks) == {"a", "b"}
+    used = {m.strategy_names[c] for c in np.unique(m.strategy[:n])}
+    assert used == {"action_space_exploration", "outcome_space_exploration", "procedure_babbling"}
+    assert (m.procedure_spaces[:n, 0] >= 0).any()
+    assert transitions_are_primitives(learner)                               # procedures included
+
+
+def test_on_setup1_teachers_are_asked_and_their_primitives_are_transitions():
+    learner = make_learner("sgim-saht", "arm-pen-joysticks", seed=2, overrides=FEW).run(300)
+    m, n = learner.memory, learner.memory.n
+    assert learner.tasks and learner.tasks[0] == "hand"
+    assert (m.teacher[:n] >= 0).any()
+    assert all(learner.strategies[f"mimic_action:{t}"].applies_to("hand") == (t == "hand_teacher")
+               for t in m.teacher_names if f"mimic_action:{t}" in learner.strategies)
+    assert transitions_are_primitives(learner)                               # mimicry included
+
+
+@pytest.mark.parametrize("env", ["arm-sounds", "mobile-push"])
+def test_it_runs_on_the_other_setups(env):
+    learner = make_learner("sgim-saht", env, seed=1, overrides=FAST).run(40)
+    m = learner.memory
+    assert m.n == 40 and transitions_are_primitives(learner)
+    assert learner.tasks or env == "arm-sounds"
+    goals = {k: s.sample(np.random.default_rng(0), 2) for k, s in learner.env.outcome_spaces.items()}
+    for task, g in goals.items():
+        assert len(learner.exploit_means(task, g)) == 2
+
+
+def test_teachers_only_where_the_env_has_them():
+    assert not any(s.teacher for s in make_learner("sgim-saht", "mobile-push", seed=0).strategies.values())
+    kinds = {s.kind for s in make_learner("sgim-saht", "arm-sounds", seed=0).strategies.values()}
+    assert {"mimic_action", "emulate_procedure", "procedure_babbling"} <= kinds
+
+
+def test_a_procedure_reaches_its_subgoals_through_the_planner_from_where_the_robot_is(chain):
+    learner = ck.decode(*ck.encode(chain))            # a copy: this test acts in its world
+    models = learner.models
+    assert models.models_of("a")
+    space = learner.env.outcome_spaces["a"]
+    context = learner.env.reset()
+    start = space.normalise(learner.env.observe().outcomes["a"])
+    goals = tuple(space.denormalise(np.clip(start + d, 0, 1)) for d in ([0.08, 0.0], [0.08, 0.08]))
+    p = learner.env.action_space.dim
+    wrong = np.zeros((2, p))                       # recorded means that move the point to the corner
+    attempt = Attempt(wrong, procedure=Procedure(("a", "a"), goals), means=(None, None))
+    rows = models.store.n
+    actions, obs = models.execute(learner, attempt, context)
+    assert models.store.n - rows == len(actions) >= 2
+    assert attempt.means == (None, None)           # both reached by the planner: no recorded means credited
+    learner.env.reset()
+    learner.env.set_state(ck.decode(*ck.encode(chain)).env.get_state())
+    learner.env.reset()
+    replayed = learner.env.execute(wrong)
+    assert (normalised_distance(space, goals[1], obs.outcomes["a"])
+            < normalised_distance(space, goals[1], replayed.outcomes["a"]))
+
+
+def test_without_a_model_of_the_subgoal_the_recorded_means_are_replayed(chain):
+    learner = ck.decode(*ck.encode(chain))
+    assert not learner.models.models_of("noise")
+    space = learner.env.outcome_spaces["noise"]
+    goal = space.denormalise(np.full(space.dim, 0.5))
+    rec = learner.env.action_space.sample(np.random.default_rng(3), 2)
+    attempt = Attempt(rec, procedure=Procedure(("noise", "noise"), (goal, goal)), means=(None, None))
+    actions, _ = learner.models.execute(learner, attempt, learner.env.reset())
+    assert np.array_equal(actions, rec)
+
+
+def test_a_plan_better_than_anything_known_is_kept_as_a_procedure(chain):
+    m, n = chain.memory, chain.memory.n
+    plan = m.strategy[:n] == m.strategy_names.index("outcome_space_exploration")
+    kept = plan & (m.procedure_spaces[:n, 0] >= 0)
+    assert kept.any()
+    for i in np.flatnonzero(kept):
+        proc = m.procedure(int(i))
+        task = m.names[m.task[i]]
+        assert len(set(proc.spaces)) == 1 and proc.spaces[0] != task
+        assert m.n_primitives[i] >= len(proc)
+        assert np.allclose(proc.goals[-1], m.outcomes[proc.spaces[0]][i])   # the last subgoal: where the plan ended
+
+
+def test_the_exploitation_chooser_takes_the_least_cost_means(chain):
+    learner = chain
+    task = "b"
+    goals = learner.env.outcome_spaces[task].sample(np.random.default_rng(1), 6)
+    recorded = learner.resolver.best_actions(task, learner.env.outcome_spaces[task].normalise(goals),
+                                             learner.max_primitives)
+    chosen = learner.exploit_means(task, goals)
+    for r, c in zip(recorded, chosen):
+        if c.run is None:                                   # the recorded episode
+            assert (c.source, c.cost) == (r.source, r.cost)
+            assert c.cost <= learner.models.plan_record(learner, task)
+        else:                                               # the plan, no dearer than its record
+            assert learner.models.plan_record(learner, task) <= c.cost < r.cost
+    assert learner.models.plan_record(learner, task) > 0
+
+
+def test_the_merged_hierarchy_holds_the_model_edges(chain):
+    h = chain.models.merged_hierarchy(chain)
+    for out, used in chain.models.edges():
+        assert h[out][used]["models"] == 1.0
+
+
+def test_a_checkpoint_resumes_identically_past_its_procedures_and_kept_plans():
+    overrides = {**FAST, "chime.max_context": 0}
+    straight = make_learner("sgim-saht", Chain(), seed=0, overrides=overrides).run(200)
+    cut = make_learner("sgim-saht", Chain(), seed=0, overrides=overrides).run(150)
+    assert len(cut.tasks) == 2 and (cut.memory.procedure_spaces[:150, 0] >= 0).any()
+    restored = ck.decode(*ck.encode(cut))
+    restored.run(50)
+    assert_same_learner(straight, restored)
+    assert straight.models.store.n == restored.models.store.n
+    assert straight.models.events == restored.models.events
+    assert_same_structure(straight.hierarchy, restored.hierarchy)
+
+
+def test_a_run_killed_at_a_random_moment_resumes_to_the_same_files(tmp_path):
+    run = ["--env", "arm-pen-joysticks", "--algo", "sgim-saht", "--quiet", "--episodes", 500, "--seed", 1,
+           "--eval-every", 250, "--checkpoint-every", 100,
+           *[x for n in FEW for x in ("--set", f"{n}={FEW[n]}")]]
+    reference, out = tmp_path / "reference", tmp_path / "killed"
+    r = sgim("run", "--out", reference, *run)
+    assert r.returncode == 0, r.stderr
+    proc = subprocess.Popen([sys.executable, "-m", "sgim", "run", "--out", str(out), *map(str, run)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not list((out / "checkpoints").glob("ckpt-*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(float(np.random.default_rng().uniform(0, 0.3)))
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "summary.json").exists(), "the run finished before it was killed"
+    r = sgim("run", "--out", out, *run, "--resume")
+    assert r.returncode == 0, r.stderr
+    assert "resumed from the checkpoint of episode" in r.stdout
+    assert_same_run(reference, out)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["discovered_models"] and "hierarchy_merged" in summary
