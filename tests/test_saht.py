@@ -179,3 +179,16 @@ def test_a_run_killed_at_a_random_moment_resumes_to_the_same_files(tmp_path):
     assert_same_run(reference, out)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["discovered_models"] and "hierarchy_merged" in summary
+
+
+def test_h_keeps_what_it_learned_when_the_task_set_grows_and_draws_only_current_tasks():
+    from sgim.hierarchy import Hierarchy
+
+    h = Hierarchy(2)
+    for _ in range(20):
+        h.update("t", ["a"], ("a", "a"), 0.9)
+    assert h.tried("t", ["a", "b"]) == 20                    # "b" emerged: the posterior of (a, a) is kept
+    shares = h.shares("t", ["a", "b"])
+    assert set(shares) <= {"a,a", "a,b", "b,a", "b,b"} and max(shares, key=shares.get) == "a,a"
+    rng = np.random.default_rng(0)
+    assert all(h.draw("t", ["b"], rng) == ("b", "b") for _ in range(5))   # without "a": never (a, a)

@@ -36,60 +36,70 @@ import numpy as np
 
 class Hierarchy:
     """H learned while exploring: per task a Beta posterior per tuple of subgoal spaces (see the module
-    docstring)."""
+    docstring).  The candidates of a task are those among its current ``others``: on a task set that grows
+    (CHIME's, sgim-saht) the tuples of a new task are added with a uniform posterior and the posteriors learned
+    so far are kept; a tuple using a task no longer in ``others`` is not drawn."""
 
     def __init__(self, length: int) -> None:
         self.length = int(length)
-        self.candidates: dict[tuple[str, tuple[str, ...]], list[tuple[str, ...]]] = {}
-        self.index: dict[tuple[str, tuple[str, ...]], dict[tuple[str, ...], int]] = {}
-        self.counts: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}   # (task, others) -> (n, 2): sum c, sum 1 - c
+        self.candidates: dict[str, list[tuple[str, ...]]] = {}
+        self.index: dict[str, dict[tuple[str, ...], int]] = {}
+        self.counts: dict[str, np.ndarray] = {}   # task -> (n, 2): sum c, sum 1 - c per candidate
 
-    def _key(self, task: str, others: list[str]) -> tuple[str, tuple[str, ...]]:
-        key = (task, tuple(others))
-        if key not in self.counts:
-            cands = list(itertools.product(others, repeat=self.length))
-            self.candidates[key] = cands
-            self.index[key] = {c: i for i, c in enumerate(cands)}
-            self.counts[key] = np.zeros((len(cands), 2))
-        return key
+    def _valid(self, task: str, others: list[str]) -> np.ndarray:
+        """The rows of the candidates of ``task`` over ``others`` (added when new), in product order."""
+        cands = self.candidates.setdefault(task, [])
+        index = self.index.setdefault(task, {})
+        rows = []
+        for c in itertools.product(others, repeat=self.length):
+            if c not in index:
+                index[c] = len(cands)
+                cands.append(c)
+            rows.append(index[c])
+        counts = self.counts.get(task, np.zeros((0, 2)))
+        if len(counts) < len(cands):
+            counts = np.concatenate([counts, np.zeros((len(cands) - len(counts), 2))])
+        self.counts[task] = counts
+        return np.asarray(rows, dtype=np.int64)
 
     def update(self, task: str, others: list[str], spaces: tuple[str, ...], competence: float) -> None:
         """A procedure of ``spaces`` reached ``competence`` on a goal of ``task``."""
-        key = self._key(task, others)
-        i = self.index[key].get(tuple(spaces))
-        if i is not None:
-            row = self.counts[key][i]
+        self._valid(task, others)
+        spaces = tuple(spaces)
+        i = self.index[task].get(spaces)
+        if i is not None and all(s in others for s in spaces):
+            row = self.counts[task][i]
             row[0] += competence
             row[1] += 1.0 - competence
 
     def draw(self, task: str, others: list[str], rng: np.random.Generator) -> tuple[str, ...]:
         """The subgoal spaces of a new procedure for ``task``, by Thompson sampling."""
-        key = self._key(task, others)
-        c = self.counts[key]
-        return self.candidates[key][int(np.argmax(rng.beta(1.0 + c[:, 0], 1.0 + c[:, 1])))]
+        rows = self._valid(task, others)
+        c = self.counts[task][rows]
+        return self.candidates[task][int(rows[int(np.argmax(rng.beta(1.0 + c[:, 0], 1.0 + c[:, 1])))])]
 
     def shares(self, task: str, others: list[str], draws: int = 2000) -> dict[str, float]:
         """{"A,B": probability that (A, B) is the best decomposition of ``task``}, estimated from ``draws``
         Thompson draws of a fixed generator (the learner's are untouched), largest first."""
-        key = self._key(task, others)
-        c = self.counts[key]
+        rows = self._valid(task, others)
+        c = self.counts[task][rows]
         samples = np.random.default_rng(0).beta(1.0 + c[:, 0], 1.0 + c[:, 1], size=(draws, len(c)))
         wins = np.bincount(samples.argmax(axis=1), minlength=len(c)) / draws
         order = np.argsort(-wins, kind="stable")
-        return {",".join(self.candidates[key][i]): float(wins[i]) for i in order if wins[i] > 0}
+        return {",".join(self.candidates[task][rows[i]]): float(wins[i]) for i in order if wins[i] > 0}
 
     def table(self, tasks: list[str], min_share: float = 0.01) -> dict[str, dict[str, float]]:
         """{task: :meth:`shares` of at least ``min_share``} for the tasks that have had procedure episodes."""
         out = {}
         for task in tasks:
             others = [t for t in tasks if t != task]
-            if (task, tuple(others)) in self.counts and self.tried(task, others):
+            if task in self.counts and others and self.tried(task, others):
                 out[task] = {k: round(v, 4) for k, v in self.shares(task, others).items() if v >= min_share}
         return out
 
     def tried(self, task: str, others: list[str]) -> int:
-        """How many procedure episodes of ``task`` fed H."""
-        return int(round(self.counts[self._key(task, others)].sum()))
+        """How many procedure episodes of ``task`` (of spaces among ``others``) fed H."""
+        return int(round(self.counts[task][self._valid(task, others)].sum()))
 
 
 def procedure_pairs(means: list) -> dict[str, float]:

@@ -60,7 +60,7 @@ from .memory import Memory
 from .procedures import Means, Resolver
 from .strategies import Attempt, Strategy
 
-STATE_VERSION = 2
+STATE_VERSION = 3
 """The layout of a learner's state; a checkpoint of another layout is refused (:meth:`Learner._checkpoint_restore`)."""
 
 
@@ -183,7 +183,7 @@ class Learner:
     def _checkpoint_restore(self) -> None:
         if self.state_version != STATE_VERSION:   # the checkpoint loader reports it as a CheckpointError
             raise StateLayoutError(f"this checkpoint holds a learner of state layout {self.state_version}, this sgim "
-                                  f"reads layout {STATE_VERSION} (interest map per task, procedure trees): start the "
+                                  f"reads layout {STATE_VERSION} (interest map per task, procedure trees, H per task): start the "
                                   "run again")
 
     # ------------------------------------------------------------------ the loop

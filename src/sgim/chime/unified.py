@@ -37,7 +37,9 @@ Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost
 H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p}}}``, m = 1
 for an edge of the models' H (an active model of the task with ``space`` as input or ``@start`` context),
 p = the summed share ``P(best decomposition)`` (:meth:`sgim.hierarchy.Hierarchy.table`) of the task's
-procedure pairs of at least ``min_share`` that use ``space``.
+procedure pairs of at least ``min_share`` (default 0.5: more likely than not the best) that use ``space``.
+With the posterior dense at first, a lower threshold keeps noise: after 3,000 Setup1 episodes every pair
+of ``hand``'s four had P ~ 0.25 (hand <- (pen, drawing)).
 """
 
 from __future__ import annotations
@@ -163,7 +165,7 @@ class UnifiedTasks(ModelSet):
         return float(np.median(-learner.scale * np.log(np.maximum(m.competence[mine], 1e-300))))
 
     # ------------------------------------------------------------ H
-    def merged_hierarchy(self, learner, min_share: float = 0.25) -> dict[str, dict[str, dict[str, float]]]:
+    def merged_hierarchy(self, learner, min_share: float = 0.5) -> dict[str, dict[str, dict[str, float]]]:
         """H of the models and of the procedures in one graph (see the module docstring)."""
         out: dict[str, dict[str, dict[str, float]]] = {}
         for task, used in sorted(self.edges()):

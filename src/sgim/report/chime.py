@@ -131,9 +131,9 @@ def merged_edges(merged: dict) -> dict[str, dict[str, float]]:
 
 def merged_hierarchy_figure(merged: dict, path: Path, title: str = "") -> Path:
     """sgim-saht's one H: an arrow task -> space for each model edge (100 %) and each procedure edge (its
-    P(best decomposition)), nodes by level."""
+    P(best decomposition), at least 0.5), nodes by level."""
     from .figures import hierarchy
 
-    label = "one H: model edges (100 %) and procedure pairs (P(best decomposition) >= 0.25)"
+    label = "model edges (100 %), procedure pairs (P(best) >= 0.5)"
     return hierarchy({label: merged_edges(merged)}, {label: "#2c7fb8"}, path,
-                     (title + ": " if title else "") + "hierarchy H of the models and of the procedures, task -> what it uses")
+                     (title + ": " if title else "") + "one hierarchy H of the models and of the procedures, task -> what it uses")
