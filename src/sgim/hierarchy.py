@@ -99,7 +99,8 @@ class Hierarchy:
 
     def tried(self, task: str, others: list[str]) -> int:
         """How many procedure episodes of ``task`` (of spaces among ``others``) fed H."""
-        return int(round(self.counts[task][self._valid(task, others)].sum()))
+        rows = self._valid(task, others)
+        return int(round(self.counts[task][rows].sum()))
 
 
 def procedure_pairs(means: list) -> dict[str, float]:
