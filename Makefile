@@ -1,5 +1,5 @@
 # sgim: the two commands of the README.
-#   make run   create .venv if missing, install sgim, run the demo experiment, print where its results are
+#   make run   create .venv if missing, install sgim, run the demo (sgim-saht on Setup1), print where its figures are
 #   make test  same bootstrap with the test extras, run the whole test suite
 PYTHON ?= python3
 VENV := .venv
@@ -21,7 +21,9 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed
 
 run: $(VENV)/.installed
-	$(BIN)/sgim run --env arm-pen-joysticks --algo sagg-riac --episodes 5000 --eval-every 500 --seed 0 --out $(DEMO)
+	$(BIN)/sgim run --env arm-pen-joysticks --algo sgim-saht --episodes 5000 --eval-every 500 --seed 0 --out $(DEMO)
+	@echo "figures: $(DEMO)/learning_curves.png (test error per task), chime_timeline.png (when each task emerged),"
+	@echo "         hierarchy_merged.png (one H: model edges and procedure pairs), strategies.png, teachers.png"
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest

@@ -217,7 +217,7 @@ def test_cli_run_writes_discovered_models_and_figures(tmp_path):
     result = CliRunner().invoke(app, ["report", str(tmp_path)])
     assert result.exit_code == 0, result.output
     page = (tmp_path / "report" / "index.html").read_text()
-    assert "Discovered models (CHIME)" in page and 'id="fig-chime-hierarchy-mobile-push-chime"' in page
+    assert "Discovered models (CHIME, SGIM-SAHT)" in page and 'id="fig-chime-hierarchy-mobile-push-chime"' in page
 
 
 @pytest.mark.parametrize("name", ["arm-pen-joysticks", "arm-sounds"])

@@ -48,8 +48,14 @@ def test_tasks_emerge_and_every_primitive_of_every_strategy_is_a_transition(chai
     assert transitions_are_primitives(learner)                               # procedures included
 
 
-def test_on_setup1_teachers_are_asked_and_their_primitives_are_transitions():
-    learner = make_learner("sgim-saht", "arm-pen-joysticks", seed=2, overrides=FEW).run(300)
+@pytest.fixture(scope="module")
+def setup1():
+    """sgim-saht on Setup1, 300 episodes (shared: tests only read it)."""
+    return make_learner("sgim-saht", "arm-pen-joysticks", seed=2, overrides=FEW).run(300)
+
+
+def test_on_setup1_teachers_are_asked_and_their_primitives_are_transitions(setup1):
+    learner = setup1
     m, n = learner.memory, learner.memory.n
     assert learner.tasks and learner.tasks[0] == "hand"
     assert (m.teacher[:n] >= 0).any()
@@ -122,20 +128,33 @@ def test_a_plan_better_than_anything_known_is_kept_as_a_procedure(chain):
         assert np.allclose(proc.goals[-1], m.outcomes[proc.spaces[0]][i])   # the last subgoal: where the plan ended
 
 
-def test_the_exploitation_chooser_takes_the_least_cost_means(chain):
-    learner = chain
-    task = "b"
-    goals = learner.env.outcome_spaces[task].sample(np.random.default_rng(1), 6)
+def chooser_decisions(learner, task, goals):
+    """Per goal: (replayed, the recorded means, whether it started from the reset state, plan cost)."""
     recorded = learner.resolver.best_actions(task, learner.env.outcome_spaces[task].normalise(goals),
                                              learner.max_primitives)
-    chosen = learner.exploit_means(task, goals)
-    for r, c in zip(recorded, chosen):
-        if c.run is None:                                   # the recorded episode
-            assert (c.source, c.cost) == (r.source, r.cost)
-            assert c.cost <= learner.models.plan_record(learner, task)
-        else:                                               # the plan, no dearer than its record
-            assert learner.models.plan_record(learner, task) <= c.cost < r.cost
-    assert learner.models.plan_record(learner, task) > 0
+    env = learner.env.clone()
+    env.set_state(learner.env.get_state())
+    context = env.reset()
+    state = env.observe().outcomes
+    out = []
+    for r, c in zip(recorded, learner.exploit_means(task, goals)):
+        out.append((c.source is not None, r, learner.models.same_start(r.source, state), c.run.plan_cost(env, context)))
+        if c.source is not None:
+            assert (c.source, c.cost, len(c.actions)) == (r.source, r.cost, len(r.actions))
+    return out
+
+
+def test_the_chooser_replays_a_recorded_episode_only_from_its_start_and_when_no_dearer(chain, setup1):
+    for learner, task in ((chain, "b"), (setup1, "hand")):
+        goals = learner.env.outcome_spaces[task].sample(np.random.default_rng(1), 8)
+        for replayed, r, same, plan in chooser_decisions(learner, task, goals):
+            assert replayed == (same and r.cost <= plan)
+            assert plan >= learner.models.plan_record(learner, task) > 0
+    # the chain's point is drawn anew at every reset: no recorded episode is replayed from elsewhere; Setup1's
+    # arm always starts folded: its recorded episodes are replayed where they cost less
+    assert not any(same for _, _, same, _ in chooser_decisions(chain, "b", np.full((4, 2), 0.5)))
+    decisions = chooser_decisions(setup1, "hand", setup1.env.outcome_spaces["hand"].sample(np.random.default_rng(2), 8))
+    assert all(same for _, _, same, _ in decisions) and any(replayed for replayed, *_ in decisions)
 
 
 def test_the_merged_hierarchy_holds_the_model_edges(chain):

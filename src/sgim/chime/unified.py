@@ -23,16 +23,23 @@ recorded as the procedure ((C, c_1), .., (C, c_L)), c_j the value of C after the
 of the plan's primitives.  Procedure babbling then finds it (``d * gamma^n`` among T's procedures of spaces
 (C, .., C)) and perturbs it: the paper's "optimise directly these sequences".
 
-Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost:
+Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost, decided where the test
+starts (a closed-loop means):
 
 * the recorded episode of least ``d * gamma^n`` among the k nearest outcomes of Omega_T (credited to the
-  procedure of its tree that decomposes T, when one does: a procedure as it was executed);
-* the plan through the models: cost = the distance its first step is predicted to leave, from the world
-  after a reset of a copy of the learner's environment (the distance there when no model proposes a step),
-  or, when larger, the median distance the last ``chime.plan_record`` plans for goals of Omega_T reached
-  (:meth:`UnifiedTasks.plan_record`).  The one-step prediction alone is no plan's cost: a model through a
-  context (drawing <- hand | pen@start) predicts its step as if the context held, and on Setup1 after
-  2,000 episodes it predicted 0.18-0.55 for drawings the plans left at 2.0 (no stroke at all).
+  procedure of its tree that decomposes T, when one does: a procedure as it was executed), only from the
+  state it started from (every observable within ``chime.change_tolerance``): replayed open loop in another
+  world its d is not known.  On Setup3 after 1,000 episodes the chooser without this rule replayed
+  recorded episodes for 53 % of the robot goals (error 0.139, against 0.005 for the plans alone) and 97 % of
+  cylinder 1's (0.543 against 0.390);
+* the plan through the models: cost = the distance its first step is predicted to leave (the distance now
+  when no model proposes a step), or, when larger, the median distance the last ``chime.plan_record`` plans
+  for goals of Omega_T reached (:meth:`UnifiedTasks.plan_record`).  The one-step prediction alone is no
+  plan's cost: a model through a context (drawing <- hand | pen@start) predicts its step as if the context
+  held, and on Setup1 after 2,000 episodes it predicted 0.18-0.55 for drawings the plans left at 2.0.
+
+The means returned carries the choice made in the reset world of a copy of the learner's environment (its
+cost and procedure: the test's shares); where the test starts elsewhere (Setup3) it decides again there.
 
 H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p}}}``, m = 1
 for an edge of the models' H (an active model of the task with ``space`` as input or ``@start`` context),
@@ -141,15 +148,29 @@ class UnifiedTasks(ModelSet):
         p = env.action_space.dim
         out = []
         for g, known in zip(goals, recorded):
-            act = Actuator(env, context, self.params.max_plan_length)
-            d_now = float(normalised_distance(self.spaces[space], g, act.state[space]))
-            prop = Planner(self).best_proposal(space, act, g)
-            predicted = max(floor, d_now if prop is None else min(d_now, float(prop.predicted)))
-            if known is None or predicted < known.cost:
-                out.append(Means(np.zeros((0, p)), predicted, run=_Exploit(self, space, g)))
+            choose = _Choose(self, space, g, known, floor)
+            if choose.replays(env, context):
+                out.append(Means(known.actions, known.cost, known.procedure, run=choose, source=known.source))
             else:
-                out.append(known)
+                out.append(Means(np.zeros((0, p)), choose.plan_cost(env, context), run=choose))
         return out
+
+    def same_start(self, episode: int, state: dict) -> bool:
+        """Whether every observable of ``state`` is where it was at the start of ``episode`` (within
+        ``change_tolerance`` of its range; no value is equal to no value)."""
+        store = self.store
+        row = int(np.searchsorted(store.episode[: store.n], int(episode)))   # episodes are recorded in order
+        if row >= store.n or store.episode[row] != int(episode):
+            return False
+        for k, sp in self.spaces.items():
+            was = np.asarray(store.before[k][row], dtype=float)
+            now = np.asarray(state[k], dtype=float)
+            if not np.array_equal(np.isnan(was), np.isnan(now)):
+                return False
+            ok = ~np.isnan(was)
+            if np.any(np.abs(was[ok] - now[ok]) / sp.range[ok] > self.params.change_tolerance):
+                return False
+        return True
 
     def plan_record(self, learner, space: str) -> float:
         """The median distance d = -kappa ln comp(w_g) that the last ``plan_record`` plans (outcome-space
@@ -179,3 +200,27 @@ class UnifiedTasks(ModelSet):
                         e = out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0})
                         e["procedures"] = round(e["procedures"] + float(share), 4)
         return out
+
+
+class _Choose:
+    """The exploitation chooser of one goal, decided in the world where the test starts: replay the recorded
+    episode ``known`` (cost d * gamma^n) when it started from this very state and costs no more than the
+    plan, else plan through the models (cost: the larger of the predicted first step and ``floor``)."""
+
+    def __init__(self, models: UnifiedTasks, space: str, goal: np.ndarray, known: Means | None, floor: float) -> None:
+        self.models, self.space, self.goal, self.known, self.floor = models, space, goal, known, float(floor)
+
+    def plan_cost(self, env, context: dict) -> float:
+        act = Actuator(env, context, self.models.params.max_plan_length)
+        d_now = float(normalised_distance(self.models.spaces[self.space], self.goal, act.state[self.space]))
+        prop = Planner(self.models).best_proposal(self.space, act, self.goal)
+        return max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
+
+    def replays(self, env, context: dict) -> bool:
+        return (self.known is not None and self.models.same_start(self.known.source, env.observe().outcomes)
+                and self.known.cost <= self.plan_cost(env, context))
+
+    def __call__(self, env, context: dict):
+        if self.replays(env, context):
+            return self.known.actions, env.execute(self.known.actions)
+        return _Exploit(self.models, self.space, self.goal)(env, context)

@@ -8,7 +8,8 @@ saved beside it as a PNG.  Per environment:
 * teacher choice per task over time (skipped when no episode asked a teacher);
 * test sequence length per task (summary.json ``test_sequence_length``, skipped when absent);
 * the learned hierarchy (summary.json ``hierarchy`` = {task: {"spaceA,spaceB": share}}, skipped when absent);
-* CHIME's discovered models and their timeline (the first seed's figures, when a run has them);
+* CHIME's discovered models and their timeline, and sgim-saht's merged H (the first seed's figures, when a
+  run has them);
 * the learner's test solutions: for a few test goals per space, the learner
   restored from its final checkpoint gives its compound action
   (``learner.exploit``) and :mod:`sgim.report.episodes` draws the episode.
@@ -306,14 +307,19 @@ def _discovered_models(page: _Page, env: str, mine: list[RunInfo]) -> None:
             discovered.setdefault(run.label, run)
     if not discovered:
         return
-    page.html("<h3>Discovered models (CHIME)</h3>")
+    page.html("<h3>Discovered models (CHIME, SGIM-SAHT)</h3>")
     for label, run in discovered.items():
-        for fig, what in (("hierarchy", "the models it discovered (output <- input | context)"),
-                          ("timeline", "when each model was discovered, refined, became controllable or was dropped")):
-            target = page.out / f"chime-{fig}-{e}-{_slug(label)}.png"
+        for fig, what in (("chime_hierarchy", "the models it discovered (output <- input | context)"),
+                          ("chime_timeline", "when each model was discovered (its task emerged), refined, became "
+                                             "controllable or was dropped"),
+                          ("hierarchy_merged", "one H of the model edges and the procedure pairs (sgim-saht)")):
+            if not (run.path / f"{fig}.png").exists():
+                continue
+            name = fig.replace("chime_", "").replace("_", "-")
+            target = page.out / f"chime-{name}-{e}-{_slug(label)}.png"
             with atomic_path(target) as tmp:
-                Path(tmp).write_bytes((run.path / f"chime_{fig}.png").read_bytes())
-            page.add(f"fig-chime-{fig}-{e}-{_slug(label)}", target, f"{label}, seed {run.seed}: {what}.")
+                Path(tmp).write_bytes((run.path / f"{fig}.png").read_bytes())
+            page.add(f"fig-chime-{name}-{e}-{_slug(label)}", target, f"{label}, seed {run.seed}: {what}.")
 
 
 def _solutions(page: _Page, env: str, mine: list[RunInfo], goals_per_space: int, notify) -> None:
