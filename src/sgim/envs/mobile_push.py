@@ -85,6 +85,61 @@ from .push_physics import Physics, World
 _PLACE_TRIES = 10_000   # rejection-sampling attempts per object when a world is drawn
 
 
+
+def _check(p: dict) -> None:
+    """The rules that tie parameters together (each parameter's own range is in PARAMETERS)."""
+    for key in ("duration", "settle"):
+        steps = p[key] / p["dt"]
+        if abs(steps - round(steps)) > 1e-9:
+            raise ConfigError(f"env.{key} must be a whole number of env.dt steps, got {p[key]} with dt {p['dt']}")
+    W, H, R = p["width"], p["height"], p["robot_radius"]
+    for key in ("robot_start", "button"):
+        x, y = p[key]
+        if not (R <= x <= W - R and R <= y <= H - R):
+            raise ConfigError(f"env.{key} must lie at least robot_radius inside the world, got {p[key]}")
+    if max(p["cylinder_radius"][1], p["obstacle_radius"][1], R) * 2 >= min(W, H):
+        raise ConfigError("env.width and env.height must exceed every object's diameter")
+
+
+def _outcome_spaces(W: float, H: float, n_cyl: int) -> list[OutcomeSpace]:
+    """robot, each cylinder and its position relative to the robot, the button, then the third-level
+    observables: each cylinder relative to every later cylinder and to the button."""
+    box = ([0.0, 0.0], [W, H])
+    rel = ([-W, -H], [W, H])
+    spaces = [OutcomeSpace(*box, name="robot", description="robot position")]
+    for i in range(1, n_cyl + 1):
+        spaces.append(OutcomeSpace(*box, name=f"cylinder{i}", description=f"cylinder {i} position"))
+        spaces.append(OutcomeSpace(*rel, name=f"cylinder{i}_rel",
+                                   description=f"cylinder {i} position minus robot position"))
+    spaces.append(OutcomeSpace([0.0], [1.0], name="button", description="1 while a cylinder covers the button"))
+    for i in range(1, n_cyl + 1):
+        for j in range(i + 1, n_cyl + 1):
+            spaces.append(OutcomeSpace(*rel, name=f"cylinder{i}_rel_cylinder{j}",
+                                       description=f"cylinder {i} position minus cylinder {j} position"))
+    for i in range(1, n_cyl + 1):
+        spaces.append(OutcomeSpace(*rel, name=f"cylinder{i}_rel_button",
+                                   description=f"cylinder {i} position minus the button"))
+    return spaces
+
+
+def _context_spaces(W: float, H: float, n_cyl: int, n_obs: int, cylinder_radius: tuple, obstacle_radius: tuple,
+                    spaces: list[OutcomeSpace]) -> list[OutcomeSpace]:
+    """What the robot sees at the start of an episode: obstacles' positions, every object's radius and colour,
+    and every outcome's value at the start (``<space>_start``)."""
+    box = ([0.0, 0.0], [W, H])
+    ctx = []
+    for kind, n, (_, r_hi) in (("cylinder", n_cyl, cylinder_radius), ("obstacle", n_obs, obstacle_radius)):
+        for i in range(1, n + 1):
+            if kind == "obstacle":
+                ctx.append(OutcomeSpace(*box, name=f"obstacle{i}", description=f"obstacle {i} position"))
+            ctx.append(OutcomeSpace([0.0], [r_hi], name=f"{kind}{i}_radius", description=f"{kind} {i} radius"))
+            ctx.append(OutcomeSpace([0.0], [1.0], name=f"{kind}{i}_colour",
+                                    description=f"{kind} {i} colour code (shade, no physical effect)"))
+    for s in spaces:
+        ctx.append(OutcomeSpace(s.low, s.high, name=f"{s.name}_start", description=f"{s.description} at episode start"))
+    return ctx
+
+
 def _ordered():
     """Rule: a pair (low, high) with low <= high."""
     return (lambda v: v[0] <= v[1]), "low <= high"
@@ -158,17 +213,8 @@ class MobilePush(Environment):
     ) -> None:
         p = {k: v for k, v in locals().items() if k not in ("self", "__class__")}   # converted and checked
         super().__init__()
-        for key in ("duration", "settle"):
-            steps = p[key] / p["dt"]
-            if abs(steps - round(steps)) > 1e-9:
-                raise ConfigError(f"env.{key} must be a whole number of env.dt steps, got {p[key]} with dt {p['dt']}")
-        W, H, R = p["width"], p["height"], p["robot_radius"]
-        for key in ("robot_start", "button"):
-            x, y = p[key]
-            if not (R <= x <= W - R and R <= y <= H - R):
-                raise ConfigError(f"env.{key} must lie at least robot_radius inside the world, got {p[key]}")
-        if max(p["cylinder_radius"][1], p["obstacle_radius"][1], R) * 2 >= min(W, H):
-            raise ConfigError("env.width and env.height must exceed every object's diameter")
+        _check(p)
+        W, H = p["width"], p["height"]
         self._radii = {"cylinder": p["cylinder_radius"], "obstacle": p["obstacle_radius"]}
         self.n_cyl, self.n_obs = p["cylinders"], p["obstacles"]
         self.reset_every = p["reset_every"]
@@ -179,32 +225,9 @@ class MobilePush(Environment):
         self.button = np.array(p["button"])
         self.physics = Physics(**{f.name: p[f.name] for f in fields(Physics)})
         self.action_space = ActionSpace(-np.ones(2), np.ones(2))
-        box = ([0.0, 0.0], [W, H])
-        spaces = [OutcomeSpace(*box, name="robot", description="robot position")]
-        for i in range(1, self.n_cyl + 1):
-            spaces.append(OutcomeSpace(*box, name=f"cylinder{i}", description=f"cylinder {i} position"))
-            spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel",
-                                       description=f"cylinder {i} position minus robot position"))
-        spaces.append(OutcomeSpace([0.0], [1.0], name="button", description="1 while a cylinder covers the button"))
-        for i in range(1, self.n_cyl + 1):
-            for j in range(i + 1, self.n_cyl + 1):
-                spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel_cylinder{j}",
-                                           description=f"cylinder {i} position minus cylinder {j} position"))
-        for i in range(1, self.n_cyl + 1):
-            spaces.append(OutcomeSpace([-W, -H], [W, H], name=f"cylinder{i}_rel_button",
-                                       description=f"cylinder {i} position minus the button"))
+        spaces = _outcome_spaces(W, H, self.n_cyl)
         self.outcome_spaces = {s.name: s for s in spaces}
-        ctx = []
-        for kind, n, (_, r_hi) in (("cylinder", self.n_cyl, p["cylinder_radius"]),
-                                    ("obstacle", self.n_obs, p["obstacle_radius"])):
-            for i in range(1, n + 1):
-                if kind == "obstacle":
-                    ctx.append(OutcomeSpace(*box, name=f"obstacle{i}", description=f"obstacle {i} position"))
-                ctx.append(OutcomeSpace([0.0], [r_hi], name=f"{kind}{i}_radius", description=f"{kind} {i} radius"))
-                ctx.append(OutcomeSpace([0.0], [1.0], name=f"{kind}{i}_colour",
-                                        description=f"{kind} {i} colour code (shade, no physical effect)"))
-        for s in spaces:
-            ctx.append(OutcomeSpace(s.low, s.high, name=f"{s.name}_start", description=f"{s.description} at episode start"))
+        ctx = _context_spaces(W, H, self.n_cyl, self.n_obs, p["cylinder_radius"], p["obstacle_radius"], spaces)
         self.context_spaces = {s.name: s for s in ctx}
         try:
             self.reset(seed=0)

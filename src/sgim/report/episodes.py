@@ -289,22 +289,17 @@ def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
     """Setup3: walls, obstacles (red), cylinders (green, radius written), button, robot and object paths;
     ``goal`` = (space, raw goal) is marked where it is a place (cylinder<i>_rel: from the robot's end)."""
     plt = _pyplot()
-    from matplotlib.colors import to_rgb
     from matplotlib.patches import Circle, Rectangle
-
-    def shade(base, light, code):
-        a, b = np.array(to_rgb(base)), np.array(to_rgb(light))
-        return tuple(a + (b - a) * (1 - float(code)))
 
     W, H = env.physics.width, env.physics.height
     start, end, R = obs.trace["start"], obs.trace["end"], env.physics.robot_radius
-    robot_paths, cyl_paths = obs.trace["robot"], obs.trace["cylinders"]
+    robot_paths = obs.trace["robot"]
     fig, ax = plt.subplots(figsize=(6.4, 6.8))
     m = 0.04 * max(W, H)
     ax.add_patch(Rectangle((-m, -m), W + 2 * m, H + 2 * m, color="#555555", zorder=0))
     ax.add_patch(Rectangle((0, 0), W, H, color="#f7f7f2", zorder=0))
     for j, (c, r) in enumerate(zip(end.obstacles, end.obstacle_radius)):
-        ax.add_patch(Circle(c, r, color=shade("#b2182b", "#e7787a", end.obstacle_colour[j]), ec="#67001f",
+        ax.add_patch(Circle(c, r, color=_shade("#b2182b", "#e7787a", end.obstacle_colour[j]), ec="#67001f",
                             hatch="xx", zorder=2, label="fixed obstacle" if j == 0 else None))
         ax.annotate(f"r={r:.0f}", c + [0, -r - 11], ha="center", fontsize=7, color="#67001f")
     b = env.button
@@ -312,18 +307,7 @@ def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
     ax.plot(*b, "s", ms=10, mfc="#ffd92f" if pressed else "none", mec="#8c6d00", mew=1.8, zorder=8,
             label="button (pressed)" if pressed else "button")
     ax.annotate("button", b + [9, -4], fontsize=7.5, color="#8c6d00", zorder=8)
-    for i in range(env.n_cyl):
-        colour = shade("#1b7837", "#7fbf7b", end.cylinder_colour[i])
-        r = end.cylinder_radius[i]
-        ax.add_patch(Circle(start.cylinders[i], r, fill=False, ec=colour, ls="--", lw=1, zorder=2,
-                            label="cylinder at start" if i == 0 else None))
-        path_i = np.vstack([p[:, i] for p in cyl_paths])
-        ax.plot(path_i[:, 0], path_i[:, 1], "-", color=colour, lw=1.2, zorder=3)
-        c = end.cylinders[i]
-        ax.add_patch(Circle(c, r, color=colour, alpha=0.85, zorder=4, label="cylinder at end" if i == 0 else None))
-        ax.plot([c[0], c[0] + r * np.cos(end.angles[i])], [c[1], c[1] + r * np.sin(end.angles[i])], "-",
-                color="white", lw=1, zorder=5)
-        ax.annotate(f"{i + 1}: r={r:.0f}", c + [0, r + 4], ha="center", fontsize=8, color="#00441b", zorder=6)
+    _draw_cylinders(ax, env.n_cyl, start, end, obs.trace["cylinders"])
     ax.add_patch(Circle(start.robot, R, fill=False, ec="#2166ac", ls="--", lw=1, zorder=2, label="robot at start"))
     n = len(robot_paths)
     for k, p in enumerate(robot_paths):
@@ -348,6 +332,28 @@ def draw_mobile_push(env, obs, path: Path, title: str = "", goal=None) -> Path:
     fig.tight_layout()
     return save_figure(fig, path)
 
+
+def _shade(base: str, light: str, code: float) -> tuple:
+    """The colour between ``light`` (code 0) and ``base`` (code 1): an object's colour code as a shade."""
+    from matplotlib.colors import to_rgb
+    return tuple(np.array(to_rgb(base)) + (np.array(to_rgb(light)) - np.array(to_rgb(base))) * (1 - float(code)))
+
+
+def _draw_cylinders(ax, n_cyl: int, start, end, cyl_paths) -> None:
+    """Each cylinder at start (dashed), its path, at end (filled, its angle as a white spoke) with its radius."""
+    from matplotlib.patches import Circle
+    for i in range(n_cyl):
+        colour = _shade("#1b7837", "#7fbf7b", end.cylinder_colour[i])
+        r = end.cylinder_radius[i]
+        ax.add_patch(Circle(start.cylinders[i], r, fill=False, ec=colour, ls="--", lw=1, zorder=2,
+                            label="cylinder at start" if i == 0 else None))
+        path_i = np.vstack([p[:, i] for p in cyl_paths])
+        ax.plot(path_i[:, 0], path_i[:, 1], "-", color=colour, lw=1.2, zorder=3)
+        c = end.cylinders[i]
+        ax.add_patch(Circle(c, r, color=colour, alpha=0.85, zorder=4, label="cylinder at end" if i == 0 else None))
+        ax.plot([c[0], c[0] + r * np.cos(end.angles[i])], [c[1], c[1] + r * np.sin(end.angles[i])], "-",
+                color="white", lw=1, zorder=5)
+        ax.annotate(f"{i + 1}: r={r:.0f}", c + [0, r + 4], ha="center", fontsize=8, color="#00441b", zorder=6)
 
 def draw_paths(env, obs, path: Path, title: str = "", goal=None) -> Path:
     """An environment that records each outcome's path (``trace["outcomes"]``, e.g. Gymnasium's, per control
