@@ -29,9 +29,10 @@ from sgim import make_learner
 from sgim.cli import app
 from sgim.config import ConfigError
 from sgim.experiments.folder import LOCK, folder_lock
-from sgim.experiments.run import TIMINGS, run_experiment
+from sgim.experiments.run import run_experiment
 from sgim.files import DamagedFileError, write_json
 from sgim.store import checkpoint as ck
+from test_checkpoint import assert_same_run
 
 ENV = "simple-arm"
 TINY = {"episodes": 30, "eval_every": 30, "checkpoint_every": 10}
@@ -90,16 +91,6 @@ def unfinished(finished: Path, dst: Path, keep_newest: bool = True) -> Path:
     if not keep_newest:
         (dst / "checkpoints" / "ckpt-000000030.npz").unlink()
     return dst
-
-
-def assert_same_run(a: Path, b: Path) -> None:
-    for name in OUTPUTS:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
-    sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
-    for s in (sa, sb):
-        for k in TIMINGS:
-            s.pop(k)
-    assert sa == sb
 
 
 # ------------------------------------------------------------------ the table
