@@ -38,7 +38,6 @@ ENV = "simple-arm"
 TINY = {"episodes": 30, "eval_every": 30, "checkpoint_every": 10}
 RUN = ["run", "--env", ENV, "--algo", "sagg-riac", "--quiet", "--seed", "0",
        *[x for k, v in TINY.items() for x in (f"--{k.replace('_', '-')}", str(v))]]
-OUTPUTS = ("episodes.parquet", "metrics.parquet")
 
 
 def cli(*args):
