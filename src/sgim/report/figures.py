@@ -120,9 +120,11 @@ def _stack(ax, x: np.ndarray, by: dict[str, np.ndarray], choices: list[str], cc:
 
 
 def _choice_legend(fig, choices: list[str], cc: dict[str, str], what: str) -> int:
+    """The legend above the panels, in as many columns as the figure's width holds (about 13 characters of
+    9-point text per inch); returns its number of lines."""
     from matplotlib.patches import Patch
 
-    ncol = _ncol(choices, 110)
+    ncol = _ncol(choices, min(110, int(fig.get_figwidth() * 13)))
     fig.legend([Patch(color=cc[k]) for k in choices], choices, loc="upper center", ncol=ncol, fontsize=9,
                frameon=False, title=what, title_fontsize=9)
     return int(np.ceil(len(choices) / ncol))
@@ -138,7 +140,7 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
     cc.update({c: NEUTRAL for c in choices if c.startswith("(")})      # "(no teacher)", "(no task)": grey
     if len(tasks) == 1:
         rows, cols = _grid(len(labels), 3)
-        fig = figure(figsize=(4.4 * cols, 2.6 * rows + 1.6))
+        fig = figure(figsize=(max(4.4 * cols, 8.0 if len(choices) > 4 else 0.0), 2.6 * rows + 1.6))  # room for the legend
         axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
         for ax, label in zip(axes.flat, labels):
             _stack(ax, *shares[label][tasks[0]], choices, cc)
@@ -150,30 +152,36 @@ def choice_over_time(shares: dict[str, dict[str, tuple]], choices: list[str], co
         fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
         margins(fig, 0.8, 0.15, 0.9, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.35)
         return save_figure(fig, path)
-    margin = 1.5
-    fig = figure(figsize=(2.5 * len(tasks) + margin, 2.0 * len(labels) + 1.3))
-    axes = fig.subplots(len(labels), len(tasks), squeeze=False, sharex=True, sharey=True)
+    margin, cols = 1.5, min(len(tasks), 5)
+    blocks = int(np.ceil(len(tasks) / cols))          # rows of panels per algorithm (5 tasks to a row)
+    fig = figure(figsize=(2.5 * cols + margin, (2.0 + 0.25 * (blocks > 1)) * len(labels) * blocks + 1.3))
+    axes = fig.subplots(len(labels) * blocks, cols, squeeze=False, sharex=True, sharey=True)
+    for r in range(len(labels)):
+        for j in range(len(tasks), blocks * cols):     # the unused panels of each algorithm's last row
+            axes[r * blocks + j // cols, j % cols].set_visible(False)
     for r, label in enumerate(labels):
-        for c, task in enumerate(tasks):
-            ax = axes[r, c]
+        for i, task in enumerate(tasks):
+            ax = axes[r * blocks + i // cols, i % cols]
             if task in shares[label]:
                 _stack(ax, *shares[label][task], choices, cc)
             else:
                 ax.text(0.5, 0.5, "not a task of\nthis algorithm", ha="center", va="center", fontsize=8,
                         color="#777777", transform=ax.transAxes)
                 ax.set_ylim(0, 1)
-            if r == 0:
+            if r == 0 or blocks > 1:
                 ax.set_title(task, fontsize=10)
-            if c == 0:
+            if i % cols == 0:
                 ax.set_ylabel("share of episodes", fontsize=8)
-            if r == len(labels) - 1:
-                ax.set_xlabel("episode")
+    for c in range(cols):                              # the lowest panel of each column shows the episodes
+        ax = [a for a in axes[:, c] if a.get_visible()][-1]
+        ax.tick_params(labelbottom=True)
+        ax.set_xlabel("episode")
     lines = _choice_legend(fig, choices, cc, what)
     fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    margins(fig, margin + 0.55, 0.15, 0.85, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.12)
+    margins(fig, margin + 0.55, 0.15, 0.85, 0.75 + 0.22 * lines, wspace=0.08, hspace=0.12 + 0.25 * (blocks > 1))
     for r, label in enumerate(labels):
-        box = axes[r, 0].get_position()
-        fig.text(0.008, (box.y0 + box.y1) / 2, _wrap(label), ha="left", va="center", fontsize=9,
+        top, bottom = axes[r * blocks, 0].get_position(), axes[r * blocks + blocks - 1, 0].get_position()
+        fig.text(0.008, (bottom.y0 + top.y1) / 2, _wrap(label), ha="left", va="center", fontsize=9,
                  color=colour[label], fontweight="bold")
     return save_figure(fig, path)
 
@@ -193,7 +201,8 @@ def bars(values: dict[str, dict[str, list[float]]], colour: dict[str, str], path
         s = [np.std(v, ddof=1) / np.sqrt(len(v)) if len(v) > 1 else 0.0 for v in per]
         ax.bar(x + (i - (len(labels) - 1) / 2) * width, m, width, yerr=s, color=colour[label], label=label,
                capsize=3)
-    ax.set_xticks(x, tasks)
+    slanted = sum(len(t) + 2 for t in tasks) > 11 * fig.get_figwidth()   # the names would overlap side by side
+    ax.set_xticks(x, tasks, rotation=30 if slanted else 0, ha="right" if slanted else "center")
     ax.set_xlabel("task (outcome space)")
     ax.set_ylabel(ylabel)
     ax.set_ylim(bottom=0)
@@ -202,7 +211,7 @@ def bars(values: dict[str, dict[str, list[float]]], colour: dict[str, str], path
     lines = int(np.ceil(len(labels) / ncol))
     fig.legend(fontsize=9, frameon=False, loc="upper center", ncol=ncol)
     fig.suptitle(title, fontsize=10, y=0.0, va="bottom")
-    margins(fig, 0.75, 0.15, 0.95, 0.2 + 0.22 * lines)
+    margins(fig, 0.75, 0.15, 0.95 + slanted * 0.035 * max(map(len, tasks)), 0.2 + 0.22 * lines)
     return save_figure(fig, path)
 
 
