@@ -185,3 +185,31 @@ def test_a_user_environment_through_a_sweep_killed_resumed_and_reported(tmp_path
     assert r.exit_code == 0, r.output
     page = (tmp_path / "runs" / "report" / "index.html").read_text()
     assert "toy-registers" in page and "fig-solution-" in page
+
+
+def test_an_installed_package_declares_its_environment_by_an_entry_point(tmp_path):
+    """A package installed with ``[project.entry-points."sgim.envs"] slider = "myrobot:Slider"`` (its dist-info
+    on the path, as pip leaves it): a fresh process lists it, runs it by name, and the run folder names it
+    by that name alone (another process finds it the same way)."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "myrobot.py").write_text(_example())
+    info = site / "myrobot-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: myrobot\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[sgim.envs]\nslider = myrobot:Slider\nbroken = nowhere:Thing\n")
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    sgim_cli = [sys.executable, "-m", "sgim"]
+    import subprocess
+
+    listed = subprocess.run([*sgim_cli, "envs"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert listed.returncode == 0 and "slider" in listed.stdout, listed.stdout + listed.stderr
+    assert re.search(r"broken +\(installed, but not usable: cannot import", listed.stdout), listed.stdout
+    out = tmp_path / "run"
+    ran = subprocess.run([*sgim_cli, "run", "--env", "slider", "--algo", "sagg-riac", "--episodes", "60",
+                          "--eval-every", "30", "--out", str(out), "--quiet"], capture_output=True, text=True,
+                         env=env, cwd=tmp_path, timeout=300)
+    assert ran.returncode == 0, ran.stdout + ran.stderr
+    config = (out / "config.toml").read_text()
+    assert re.search(r'env = "slider"', config) and "env_class" not in config, config
+    assert json.loads((out / "summary.json").read_text())["env"] == "slider"

@@ -70,11 +70,18 @@ def report(
 
 @app.command()
 def envs() -> None:
-    """List the environments."""
-    from ..envs import ENVIRONMENTS
+    """List the environments: built in, registered, and declared by installed packages (entry points)."""
+    from ..envs import ENVIRONMENTS, UnknownNameError, entry_points, env_class
 
     for name, cls in ENVIRONMENTS.items():
         typer.echo(f"{name:20s} {cls.description}")
+    for name, path in entry_points().items():
+        if name not in ENVIRONMENTS:
+            try:
+                about = f"{env_class(name).description} (installed: {path})"
+            except UnknownNameError as e:
+                about = f"(installed, but not usable: {e})"
+            typer.echo(f"{name:20s} {about}")
 
 
 @app.command()
