@@ -213,3 +213,25 @@ def test_an_installed_package_declares_its_environment_by_an_entry_point(tmp_pat
     config = (out / "config.toml").read_text()
     assert re.search(r'env = "slider"', config) and "env_class" not in config, config
     assert json.loads((out / "summary.json").read_text())["env"] == "slider"
+
+
+def test_a_user_environment_on_a_dask_cluster_of_worker_processes(tmp_path):
+    """A sweep over ``toy_env:Registers`` (a module on the path, named by reference) submitted to a local Dask
+    cluster whose worker is another process: the worker imports the module and writes the files of the same
+    run made here."""
+    distributed = pytest.importorskip("distributed")
+    from sgim.experiments.run import run_experiment
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[sweep]\nenvs = ["toy_env:Registers"]\nalgorithms = ["sagg-riac"]\nseeds = [0]\n'
+                     'episodes = 200\neval_every = 100\nout = "runs"\n')
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, protocol="tcp",
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        r = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "runs"),
+                                     "--cluster", cluster.scheduler_address])
+    assert r.exit_code == 0, r.output
+    folders = [p.parent for p in (tmp_path / "runs").rglob("summary.json")]
+    assert len(folders) == 1, folders
+    straight = run_experiment("toy_env:Registers", "sagg-riac", 200, tmp_path / "straight", eval_every=100)
+    for name in ("episodes.parquet", "metrics.parquet"):
+        assert (folders[0] / name).read_bytes() == (straight.out / name).read_bytes(), name
