@@ -1,7 +1,7 @@
 """SGIM-SAHT against the partial algorithms on the three setups (issue 19): `python benchmarks/sgim_saht.py`.
 
     python benchmarks/sgim_saht.py [--setups 1,2,3] [--episodes12 25000] [--episodes3 3000] [--seeds 5]
-                                   [--long 10000] [--jobs 2] [--cost 500] [--report-only]
+                                   [--long 10000] [--jobs 2] [--cost 500] [--cost-end 200] [--report-only]
 
 The full version (the issue's): 5 seeds on each setup, Setup1 and Setup2 at 25,000 episodes, Setup3 at
 3,000, and one 10,000-episode sgim-saht run on Setup3 (``--long``, seed 0).  On each setup the partial
@@ -9,7 +9,8 @@ algorithms run in the same benchmark: Random, SAGG-RIAC, IM-PB, SGIM-PB (where t
 CHIME.  The runs are sweeps (:mod:`sgim.experiments.sweep`) into
 benchmarks/runs/sgim_saht/e<episodes>/<env>/<algorithm>/seed-<n> (kept between invocations: finished
 runs reused, unfinished resumed).  ``--cost N``: before the runs, each algorithm's CPU time per episode
-(``time.process_time``) over N episodes in this process, seed 0.
+(``time.process_time``) over N episodes in this process, seed 0; ``--cost-end N``: after them, over N more
+episodes from seed 0's final checkpoint (the cost where the runs ended).
 
 The results file benchmarks/results/sgim_saht.md (and its figures) holds, per setup: the final test error
 per space (mean +- sem), the issue's Done-when checks with their numbers (no worse than the best partial
@@ -75,6 +76,24 @@ def cost(env: str, algos: list[str], episodes: int) -> dict[str, float]:
     return out
 
 
+def cost_at_end(root: Path, algos: list[str], episodes: int) -> dict[str, float]:
+    """CPU seconds per episode of each algorithm over ``episodes`` more episodes from seed 0's final checkpoint
+    (the cost where the run ended: memory and models grown), in this process."""
+    from sgim.store import checkpoint as ck
+
+    out = {}
+    for algo in algos:
+        found = sorted((root / algo / "seed-0" / "checkpoints").glob("ckpt-*.npz"))
+        if not found or not (root / algo / "seed-0" / "summary.json").exists():
+            continue
+        learner = ck.load(found[-1])[0]["learner"]
+        t = time.process_time()
+        learner.run(episodes)
+        out[algo] = (time.process_time() - t) / episodes
+        print(f"cost at the end {root.name} {algo}: {out[algo] * 1000:.2f} ms/episode", flush=True)
+    return out
+
+
 def sweep(root: Path, name: str, env: str, algos: list[str], seeds: list[int], episodes: int, jobs: int,
           report_only: bool) -> Path:
     from sgim.config import to_toml
@@ -115,10 +134,15 @@ def emergence(summary: dict) -> dict[str, int]:
 
 
 def recovered(summary: dict, decompositions: dict) -> dict[str, bool]:
+    """Whether the merged H has edges task -> every space of one alternative: summary.json's
+    ``hierarchy_merged`` (any weight), and the test-phase pairs of at least 0.1 (``hierarchy``; runs written
+    before ``hierarchy_merged`` held them as ``test``)."""
     h = summary.get("hierarchy_merged", {})
     out = {}
     for task, alternatives in decompositions.items():
-        edges = {s for s, e in h.get(task, {}).items() if e.get("models", 0) > 0 or e.get("procedures", 0) > 0}
+        edges = {s for s, e in h.get(task, {}).items() if any(v > 0 for v in e.values())}
+        edges |= {s for pair, share in summary.get("hierarchy", {}).get(task, {}).items() if share >= 0.1
+                  for s in pair.split(",") if s != task}
         out[task] = any(set(alt) <= edges for alt in alternatives)
     return out
 
@@ -228,7 +252,7 @@ def report_setup(key: str, root: Path, algos: list[str], costs: dict | None, res
     # 5. cost
     lines += ["### Done when: cost per episode at most 2x the slowest partial algorithm", "",
               "| algorithm | training wall time per episode in the runs (ms, mean over seeds; shared machine) | "
-              "CPU time per episode (ms, --cost) |", "|---|---|---|"]
+              "CPU time per episode (ms, --cost-end, else --cost) |", "|---|---|---|"]
     for a in algos:
         if runs.get(a):
             wall = np.mean([r["train_time_s"] / r["episodes"] * 1000 for r in runs[a]])
@@ -251,6 +275,8 @@ def main() -> None:
     parser.add_argument("--long", type=int, default=10000, help="episodes of one sgim-saht run on Setup3 (0: none)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--cost", type=int, default=0, help="measure CPU time per episode over N episodes first")
+    parser.add_argument("--cost-end", type=int, default=0,
+                        help="after the runs, CPU time per episode over N more episodes from seed 0's final checkpoint")
     parser.add_argument("--report-only", action="store_true")
     a = parser.parse_args()
     root = HERE / "runs" / "sgim_saht"
@@ -270,6 +296,14 @@ def main() -> None:
         episodes = a.episodes3 if k == "3" else a.episodes12
         folders[k] = sweep(root, f"setup{k}", env, algorithms_of(env), list(range(a.seeds)), episodes, a.jobs,
                            a.report_only)
+    end_file = root / "costs_end.json"
+    ends = json.loads(end_file.read_text()) if end_file.exists() else {}
+    if a.cost_end:
+        for k in keys:
+            env = SETUPS[k]["env"]
+            ends[env] = {"episodes": a.cost_end, "from": folders[k].parent.name,
+                         **cost_at_end(folders[k], algorithms_of(env), a.cost_end)}
+        end_file.write_text(json.dumps(ends, indent=1))
     if a.long and "3" in keys:
         long_root = sweep(root, "setup3_long", "mobile-push", [FOCUS], [0], a.long, a.jobs, a.report_only)
     command = "python benchmarks/sgim_saht.py " + " ".join(sys.argv[1:])
@@ -279,11 +313,17 @@ def main() -> None:
         lines += ["CPU time per episode (`--cost`, seed 0, in one process, ms): " + "; ".join(
             f"{env} over {c['episodes']} episodes: " + ", ".join(f"{k} {v * 1000:.2f}" for k, v in c.items() if k != "episodes")
             for env, c in costs.items()) + ".", ""]
+    if ends:
+        lines += ["CPU time per episode at the end of the runs (`--cost-end`: more episodes from seed 0's final "
+                  "checkpoint, in one process, ms): " + "; ".join(
+                      f"{env} ({c['from']}, {c['episodes']} more episodes): "
+                      + ", ".join(f"{k} {v * 1000:.2f}" for k, v in c.items() if k not in ("episodes", "from"))
+                      for env, c in ends.items()) + ".", ""]
     for k in keys:
         env = SETUPS[k]["env"]
-        c = costs.get(env)
-        lines += report_setup(k, folders[k], algorithms_of(env), {x: v for x, v in c.items() if x != "episodes"} if c else None,
-                              results)
+        c = ends.get(env) or costs.get(env)
+        lines += report_setup(k, folders[k], algorithms_of(env),
+                              {x: v for x, v in c.items() if x not in ("episodes", "from")} if c else None, results)
     if a.long and "3" in keys:
         runs = finished(long_root, [FOCUS])[FOCUS]
         lines += [f"## Setup3, one sgim-saht run of {a.long} episodes", ""]

@@ -157,10 +157,13 @@ def test_the_chooser_replays_a_recorded_episode_only_from_its_start_and_when_no_
     assert all(same for _, _, same, _ in decisions) and any(replayed for replayed, *_ in decisions)
 
 
-def test_the_merged_hierarchy_holds_the_model_edges(chain):
-    h = chain.models.merged_hierarchy(chain)
-    for out, used in chain.models.edges():
-        assert h[out][used]["models"] == 1.0
+def test_the_merged_hierarchy_holds_the_model_edges_and_the_procedure_pairs(chain):
+    h = chain.models.merged_hierarchy(chain, {"b": {"a,a": 0.3, "noise,a": 0.05}, "a": {"b,b": 0.2}})
+    assert chain.models.edges() == {("b", "a")}
+    assert h["b"]["a"] == {"models": 1.0, "procedures": 0.0, "test": 0.3}
+    assert "noise" not in h["b"]                            # a test share under 0.1
+    # two tasks: each has one candidate pair, whose P(best) = 1 says nothing and is left out
+    assert h["a"]["b"] == {"models": 0.0, "procedures": 0.0, "test": 0.2}
 
 
 def test_a_checkpoint_resumes_identically_past_its_procedures_and_kept_plans():

@@ -41,12 +41,15 @@ starts (a closed-loop means):
 The means returned carries the choice made in the reset world of a copy of the learner's environment (its
 cost and procedure: the test's shares); where the test starts elsewhere (Setup3) it decides again there.
 
-H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p}}}``, m = 1
-for an edge of the models' H (an active model of the task with ``space`` as input or ``@start`` context),
-p = the summed share ``P(best decomposition)`` (:meth:`sgim.hierarchy.Hierarchy.table`) of the task's
-procedure pairs of at least ``min_share`` (default 0.5: more likely than not the best) that use ``space``.
-With the posterior dense at first, a lower threshold keeps noise: after 3,000 Setup1 episodes every pair
-of ``hand``'s four had P ~ 0.25 (hand <- (pen, drawing)).
+H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p, "test":
+t}}}``, m = 1 for an edge of the models' H (an active model of the task with ``space`` as input or
+``@start`` context), p = the summed ``P(best decomposition)`` (:meth:`sgim.hierarchy.Hierarchy.table`) of
+the task's procedure pairs of at least ``min_share`` (default 0.5: more likely than not the best) that use
+``space``, t = the summed share of the task's test goals solved by such a pair (the test-phase H,
+:func:`sgim.hierarchy.learned_hierarchy`; pairs of at least ``min_test`` = 0.1, as in ``hierarchy.png``).
+The posterior is dense at first and slow to concentrate: after 3,000 Setup1 episodes every pair of
+``hand``'s four had P ~ 0.25, and after 5,000 no drawing pair held more than 0.25, while (pen, pen) solved
+24 % of the drawing test goals.
 """
 
 from __future__ import annotations
@@ -186,19 +189,28 @@ class UnifiedTasks(ModelSet):
         return float(np.median(-learner.scale * np.log(np.maximum(m.competence[mine], 1e-300))))
 
     # ------------------------------------------------------------ H
-    def merged_hierarchy(self, learner, min_share: float = 0.5) -> dict[str, dict[str, dict[str, float]]]:
+    def merged_hierarchy(self, learner, test_pairs: dict | None = None, min_share: float = 0.5,
+                         min_test: float = 0.1) -> dict[str, dict[str, dict[str, float]]]:
         """H of the models and of the procedures in one graph (see the module docstring)."""
         out: dict[str, dict[str, dict[str, float]]] = {}
+
+        def entry(task: str, used: str) -> dict[str, float]:
+            return out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0, "test": 0.0})
+
         for task, used in sorted(self.edges()):
-            out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0})["models"] = 1.0
-        for task, pairs in learner.hierarchy.table(learner.tasks).items():
-            for pair, share in pairs.items():
-                if share < min_share:
-                    continue
-                for used in dict.fromkeys(pair.split(",")):
-                    if used != task:
-                        e = out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0})
-                        e["procedures"] = round(e["procedures"] + float(share), 4)
+            entry(task, used)["models"] = 1.0
+        # with two tasks each has one candidate pair, P(best) = 1 whatever it did: it says nothing
+        learned = learner.hierarchy.table(learner.tasks) if len(learner.tasks) > 2 else {}
+        for key, table, least in (("procedures", learned, min_share),
+                                  ("test", test_pairs or {}, min_test)):
+            for task, pairs in table.items():
+                for pair, share in pairs.items():
+                    if share < least:
+                        continue
+                    for used in dict.fromkeys(pair.split(",")):
+                        if used != task:
+                            e = entry(task, used)
+                            e[key] = round(e[key] + float(share), 4)
         return out
 
 

@@ -365,7 +365,7 @@ def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) ->
         summary["discovered_models"] = learner.models.summary()
         summary["active_models"] = learner.models.active_models()
     if hasattr(learner.models, "merged_hierarchy"):   # sgim-saht: H of the models and the procedures in one
-        summary["hierarchy_merged"] = learner.models.merged_hierarchy(learner)
+        summary["hierarchy_merged"] = learner.models.merged_hierarchy(learner, state.pairs)
     return summary
 
 

@@ -123,17 +123,17 @@ def timeline_figure(models, episodes: int, path: Path, title: str = "") -> Path:
 
 
 def merged_edges(merged: dict) -> dict[str, dict[str, float]]:
-    """{task: {space: weight}} of summary.json's ``hierarchy_merged``: 1 for a model edge, else the procedures'
-    summed P(best decomposition) of the pairs that use the space."""
-    return {task: {space: max(float(e.get("models", 0.0)), float(e.get("procedures", 0.0))) for space, e in used.items()}
+    """{task: {space: weight}} of summary.json's ``hierarchy_merged``: 1 for a model edge, else the larger of the
+    procedures' summed P(best decomposition) and share of the test goals of the pairs that use the space."""
+    return {task: {space: max(float(e.get(k, 0.0)) for k in ("models", "procedures", "test")) for space, e in used.items()}
             for task, used in merged.items()}
 
 
 def merged_hierarchy_figure(merged: dict, path: Path, title: str = "") -> Path:
     """sgim-saht's one H: an arrow task -> space for each model edge (100 %) and each procedure edge (its
-    P(best decomposition), at least 0.5), nodes by level."""
+    P(best decomposition) of at least 0.5, or its share of the test goals of at least 0.1), nodes by level."""
     from .figures import hierarchy
 
-    label = "model edges (100 %), procedure pairs (P(best) >= 0.5)"
+    label = "model edges (100 %); procedure pairs: P(best) >= 0.5 or share of test goals >= 0.1"
     return hierarchy({label: merged_edges(merged)}, {label: "#2c7fb8"}, path,
                      (title + ": " if title else "") + "one hierarchy H of the models and of the procedures, task -> what it uses")
