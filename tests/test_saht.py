@@ -157,6 +157,14 @@ def test_the_chooser_replays_a_recorded_episode_only_from_its_start_and_when_no_
     assert all(same for _, _, same, _ in decisions) and any(replayed for replayed, *_ in decisions)
 
 
+def test_exploit_gives_the_recorded_actions_where_no_model_plans_and_the_plan_elsewhere(chain):
+    goals = np.full((3, 1), 0.5)
+    recorded = chain.resolver.best_actions("noise", goals, chain.max_primitives)
+    assert all(np.array_equal(a, r.actions) for a, r in zip(chain.exploit("noise", goals), recorded))
+    planned = chain.exploit("b", np.full((3, 2), 0.3))
+    assert all(a is None or (a.ndim == 2 and len(a) <= chain.max_primitives) for a in planned)
+
+
 def test_the_merged_hierarchy_holds_the_model_edges_and_the_procedure_pairs(chain):
     h = chain.models.merged_hierarchy(chain, {"b": {"a,a": 0.3, "noise,a": 0.05}, "a": {"b,b": 0.2}})
     assert chain.models.edges() == {("b", "a")}

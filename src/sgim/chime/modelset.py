@@ -116,8 +116,8 @@ class ModelSet:
         env = learner.env
         out = []
         for means in self.exploit_means(learner, space, goals):
-            if means is None:
-                out.append(None)
+            if means is None or means.run is None:      # nothing known, or a recorded episode (sgim-saht)
+                out.append(None if means is None else means.actions)
                 continue
             copy = env.clone()
             copy.set_state(env.get_state())
