@@ -44,12 +44,14 @@ SETUPS = {
               decompositions={"blue_sound": [("blue", "hand")], "green_sound": [("green", "hand")],
                               "tune": [("blue_sound",), ("green_sound",)]}),
     "3": dict(env="mobile-push", top=("cylinder1", "cylinder2", "button"), simple="robot",
-              order=[["robot"], ["cylinder1_rel", "cylinder2_rel", "cylinder1", "cylinder2"],
-                     ["button", "cylinder1_rel_cylinder2", "cylinder1_rel_button", "cylinder2_rel_button"]],
+              order=[["robot"], ["cylinder1_rel", "cylinder2_rel", "cylinder1", "cylinder2", "cylinder1_rel_cylinder2",
+                                 "cylinder1_rel_button", "cylinder2_rel_button"], ["button"]],
               decompositions={"cylinder1": [("robot",)], "cylinder2": [("robot",)]}),
 }
-"""Per setup: its top tasks, the simple task, the developmental levels and the decompositions it is built
-on (each a list of alternatives; an alternative is met when H has an edge task -> every space of it)."""
+"""Per setup: its top tasks, the simple task, the developmental levels (the issue's: hand / robot first;
+pen, objects, joysticks next; drawing, character, sounds, tune, pushes by other objects last; on Setup3 every
+view of a cylinder is a cylinder's level, and the button, pressed by a pushed cylinder, is above) and the
+decompositions it is built on (each a list of alternatives; met when H has an edge task -> every space of one)."""
 
 PARTIAL = ["random", "sagg-riac", "im-pb", "sgim-pb", "chime"]
 FOCUS = "sgim-saht"
@@ -224,11 +226,14 @@ def report_setup(key: str, root: Path, algos: list[str], costs: dict | None, res
     ordered = 0
     for r in runs[FOCUS]:
         em = sorted(emergence(r).items(), key=lambda kv: kv[1])
-        lv = [level_of.get(s, 99) for s, _ in em]
-        ok = bool(em) and all(a <= b for a, b in zip(lv, lv[1:]))
+        at = dict(em)
+        # respected: no task emerged before a task of a lower level (one that never emerged counts as later)
+        ok = bool(em) and all(at.get(low, np.inf) <= at[high] for high in at for low in level_of
+                              if level_of[low] < level_of.get(high, 99))
         ordered += ok
         lines.append(f"| {r['seed']} | " + ", ".join(f"{s} ({e})" for s, e in em) + f" | {'yes' if ok else 'no'} |")
-    lines += ["", f"Order respected in {ordered} of {n_seeds} seeds (levels: "
+    lines += ["", f"Order respected (no task emerged before one of a lower level; one that never emerged counts "
+              f"as later) in {ordered} of {n_seeds} seeds (levels: "
               + "; ".join(f"{i}: {', '.join(l)}" for i, l in enumerate(spec["order"])) + f").  ![timeline]({fig.name})", ""]
     # 3. merged H
     lines += ["### Done when: the merged H recovers the setup's decompositions (in at least 3 of 5 seeds)", "",
