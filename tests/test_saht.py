@@ -222,3 +222,10 @@ def test_h_keeps_what_it_learned_when_the_task_set_grows_and_draws_only_current_
     assert set(shares) <= {"a,a", "a,b", "b,a", "b,b"} and max(shares, key=shares.get) == "a,a"
     rng = np.random.default_rng(0)
     assert all(h.draw("t", ["b"], rng) == ("b", "b") for _ in range(5))   # without "a": never (a, a)
+
+
+def test_an_env_of_one_outcome_space_is_refused_in_one_line():
+    from sgim.config import ConfigError
+
+    with pytest.raises(ConfigError, match="simple-arm has one \\(hand\\): use chime there"):
+        make_learner("sgim-saht", "simple-arm", seed=0)
