@@ -44,6 +44,7 @@ class PlannedEpisodes:
     changed: dict[str, np.ndarray]    # {space: (B,) bool}
     measured: tuple                   # Learner.measure of the B episodes, against the memory before the batch
     next: int = 0
+    contexts: list | None = None      # each episode's context at its reset (an environment with context spaces)
 
     @property
     def left(self) -> int:
@@ -53,6 +54,8 @@ class PlannedEpisodes:
 def plan(learner, size: int) -> PlannedEpisodes:
     """Alg. 1 lines 1 to 3 for ``size`` episodes, from the learner as it stands."""
     choices = learner.select(size)
+    if learner.env.context_spaces:
+        return _plan_in_context(learner, choices)
     attempts: list[Attempt | None] = [None] * size
     groups: dict[str, list[int]] = {}
     for i, (strategy, _, _) in enumerate(choices):
@@ -70,9 +73,28 @@ def plan(learner, size: int) -> PlannedEpisodes:
     return PlannedEpisodes(choices, attempts, outcomes, changed, learner.measure(choices, attempts, outcomes, changed))
 
 
+def _plan_in_context(learner, choices: list) -> PlannedEpisodes:
+    """Lines 2 and 3 episode by episode in an environment with context spaces: each attempt is proposed in the
+    context its reset gives (a persistent world's depends on the episodes before it)."""
+    attempts, contexts, observations = [], [], []
+    for strategy, task, goal in choices:
+        contexts.append(learner.observe_context(learner.env.reset()))
+        attempts.append(learner.attempt(strategy, task, goal))
+        if attempts[-1].run is not None:
+            raise ValueError("a closed-loop attempt cannot run in a batch (learner.batch must be 1)")
+        observations.append(learner.env.execute(attempts[-1].actions))
+    spaces = learner.env.outcome_spaces
+    outcomes = {k: np.array([o.outcomes[k] for o in observations], float).reshape(len(choices), s.dim)
+                for k, s in spaces.items()}
+    changed = {k: np.array([o.changed[k] for o in observations], bool) for k in spaces}
+    return PlannedEpisodes(choices, attempts, outcomes, changed, learner.measure(choices, attempts, outcomes, changed),
+                           contexts=contexts)
+
+
 def learn(learner, planned: PlannedEpisodes, m: int) -> None:
     """Alg. 1 lines 4 to 6 for the next ``m`` planned episodes, in order (:meth:`Learner.learn`)."""
     lo, hi = planned.next, planned.next + m
     learner.learn(planned.choices[lo:hi], planned.attempts[lo:hi], {k: v[lo:hi] for k, v in planned.outcomes.items()},
-                  {k: v[lo:hi] for k, v in planned.changed.items()}, tuple(x[lo:hi] for x in planned.measured))
+                  {k: v[lo:hi] for k, v in planned.changed.items()}, tuple(x[lo:hi] for x in planned.measured),
+                  None if planned.contexts is None else planned.contexts[lo:hi])
     planned.next = hi

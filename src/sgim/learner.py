@@ -96,9 +96,10 @@ class StaticTasks:
     def update(self, learner: "Learner", episode: int) -> None:
         pass
 
-    def exploit_means(self, learner: "Learner", task: str, goals: np.ndarray) -> list[Means | None]:
+    def exploit_means(self, learner: "Learner", task: str, goals: np.ndarray, context: dict | None = None) -> list[Means | None]:
         space = learner.env.outcome_spaces[task]
-        return learner.resolver.best_actions(task, space.normalise(np.atleast_2d(goals)), learner.max_primitives)
+        return learner.resolver.best_actions(task, space.normalise(np.atleast_2d(goals)), learner.max_primitives,
+                                             context=context)
 
     def exploit(self, learner: "Learner", task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         return [None if m is None else m.actions for m in self.exploit_means(learner, task, goals)]
@@ -109,6 +110,7 @@ class Learner:
 
     state_version = 1   # checkpoints of earlier layouts have none: they are refused on load
     _planned = None
+    context = None      # the context at hand (None without context spaces; absent from older checkpoints)
 
     def __init__(self, env: Environment, strategies: list[Strategy], config: dict, seed: int,
                  tasks: list[str] | None = None, models: TaskSet | None = None) -> None:
@@ -127,7 +129,9 @@ class Learner:
         self.max_primitives = int(config["explore.max_primitives"])
         kinds = list(dict.fromkeys(s.kind for s in strategies))
         self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, kinds,
-                             procedure_length=int(config.get("procedure.length", 2)))
+                             procedure_length=int(config.get("procedure.length", 2)), contexts=env.context_spaces,
+                             frames=env.context_frames, model_context=env.model_context,
+                             context_weight=float(config.get("context.weight", 1.0)))
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
@@ -181,8 +185,8 @@ class Learner:
             return
         choice = self.select(1)                                                  # line 1
         strategy, task, goal = choice[0]
-        attempt = self.attempt(strategy, task, goal)                             # line 2
-        context = self.env.reset()
+        context = self.observe_context(self.env.reset())
+        attempt = self.attempt(strategy, task, goal)                             # line 2, in the context
         if attempt.run is None:
             obs = self.env.execute(attempt.actions)                              # line 3
         else:
@@ -202,6 +206,13 @@ class Learner:
             if callback is not None:
                 callback(self)
         return self
+
+    def observe_context(self, context: dict) -> dict:
+        """The context observed at a reset becomes the one at hand (``context``, None without context spaces):
+        what the strategies' inverse models and the procedures' subgoals are resolved in."""
+        if self.env.context_spaces:   # (nothing is set without: a context-free learner's state is unchanged)
+            self.context = self.resolver.context = context
+        return context
 
     def _advance(self, n: int) -> None:
         """Learn from the next ``n`` episodes of the batches (``learner.batch``), planning each batch when it starts."""
@@ -274,11 +285,12 @@ class Learner:
         return comps, raw_goals, points
 
     def learn(self, choices: list, attempts: list[Attempt], outcomes: dict[str, np.ndarray],
-              changed: dict[str, np.ndarray], measured: tuple[list[float], list, list[list]]) -> None:
+              changed: dict[str, np.ndarray], measured: tuple[list[float], list, list[list]],
+              contexts: list | None = None) -> None:
         """Alg. 1 lines 5 and 6 for m executed episodes, in order, with what :meth:`measure` gave for them:
-        memory, hierarchy H, task set, interest map."""
+        memory, hierarchy H, task set, interest map; ``contexts``: each one's context (default: the one at hand)."""
         comps, raw_goals, points = measured
-        first = self._record(choices, attempts, outcomes, changed, comps, raw_goals)    # line 5
+        first = self._record(choices, attempts, outcomes, changed, comps, raw_goals, contexts)    # line 5
         for j, ((strategy, task, _), attempt) in enumerate(zip(choices, attempts)):
             if attempt.procedure is not None and task is not None and strategy.needs_goal:
                 self.hierarchy.update(task, [t for t in self.tasks if t != task], attempt.procedure.spaces, comps[j])
@@ -287,11 +299,18 @@ class Learner:
                 self.interest.update(*point)                                         # line 6
         self.episode += len(attempts)
 
-    def _record(self, choices, attempts, outcomes, changed, comps, raw_goals) -> int:
+    def _record(self, choices, attempts, outcomes, changed, comps, raw_goals, contexts=None) -> int:
         """Put the m episodes in the memory; the id of the first."""
         tasks = [-1 if (t is None or not s.needs_goal) else self._task_code.get(t, -1) for s, t, _ in choices]
         codes = [self._code[s.name] for s, _, _ in choices]
         teachers = [self._teacher_code.get(a.teacher, -1) for a in attempts]
+        if self.memory.contexts:   # one episode at a time, each with its context
+            contexts = contexts if contexts is not None else [self.context]
+            ids = [self.memory.add(a.actions, {k: v[j] for k, v in outcomes.items()},
+                                   {k: bool(v[j]) for k, v in changed.items()}, strategy=codes[j], task=tasks[j],
+                                   goal=raw_goals[j], competence=comps[j], procedure=a.procedure, means=a.means,
+                                   teacher=teachers[j], context=contexts[j]) for j, a in enumerate(attempts)]
+            return ids[0]
         if len(attempts) == 1:
             a = attempts[0]
             return self.memory.add(a.actions, {k: v[0] for k, v in outcomes.items()},
@@ -307,12 +326,20 @@ class Learner:
     def best_actions(self, task: str, goals_u: np.ndarray, max_primitives: int | None = None):
         """Inverse model L_T at the action level: for each normalised goal, the known episode of least
         cost d * gamma^n among its k nearest outcomes.  Returns (episode ids, costs, distances)."""
-        return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives)
+        return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives, context=self.context)
 
-    def exploit_means(self, task: str, goals: np.ndarray) -> list[Means | None]:
+    def exploit_means(self, task: str, goals: np.ndarray, context: dict | None = None) -> list[Means | None]:
         """Test phase: for each raw goal of ``task``, the learner's best means, without noise; None when nothing
-        is known (:meth:`TaskSet.exploit_means`)."""
-        return self.task_set.exploit_means(self, task, goals)
+        is known (:meth:`TaskSet.exploit_means`); with ``context``, in that context (a static task set)."""
+        if context is None:
+            return self.task_set.exploit_means(self, task, goals)
+        return self.task_set.exploit_means(self, task, goals, context=context)
+
+    @property
+    def contextual(self) -> bool:
+        """Whether the test phase asks for means in each goal's context: a static task set in an environment
+        with context spaces (a dynamic one, CHIME, plans in the context itself)."""
+        return bool(self.env.context_spaces) and self.models is None
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""

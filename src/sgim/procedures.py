@@ -70,7 +70,11 @@ class Resolution:
 
 
 class Resolver:
-    """Turns goals into means through the memory's action and procedure inverse models."""
+    """Turns goals into means through the memory's action and procedure inverse models, in the context at hand
+    (``context``, set by the learner at each reset; None without context spaces: the memory's contextual
+    inverse model, :mod:`sgim.memory.episodes`)."""
+
+    context: dict | None = None
 
     def __init__(self, memory, k: int, gamma: float) -> None:
         self.memory = memory
@@ -80,16 +84,17 @@ class Resolver:
     def best_action(self, space: str, goal_u: np.ndarray, budget: int, credit: bool = False) -> Means | None:
         """The least-cost known compound action within ``budget`` primitives.  With ``credit``, ``procedure``
         is the procedure credited with that episode's outcome in ``space`` (:meth:`Memory.credit`)."""
-        ids, costs, _ = self.memory.best_means(space, goal_u, self.k, self.gamma, budget)
+        ids, costs, _ = self.memory.best_means(space, goal_u, self.k, self.gamma, budget, context=self.context)
         if ids[0] < 0:
             return None
         i = int(ids[0])
         return Means(self.memory.compound(i), float(costs[0]), self.memory.credit(i, space) if credit else None,
                      source=i)
 
-    def best_actions(self, space: str, goals_u: np.ndarray, budget: int) -> list[Means | None]:
-        """:meth:`best_action` with credit for many goals at once (one batched NN query: the test phase)."""
-        ids, costs, _ = self.memory.best_means(space, np.atleast_2d(goals_u), self.k, self.gamma, budget)
+    def best_actions(self, space: str, goals_u: np.ndarray, budget: int, context: dict | None = None) -> list[Means | None]:
+        """:meth:`best_action` with credit for many goals at once (one batched NN query: the test phase), in
+        ``context`` when given."""
+        ids, costs, _ = self.memory.best_means(space, np.atleast_2d(goals_u), self.k, self.gamma, budget, context=context)
         return [None if i < 0 else Means(self.memory.compound(int(i)), float(c), self.memory.credit(int(i), space),
                                          source=int(i))
                 for i, c in zip(ids, costs)]
@@ -124,8 +129,16 @@ class Resolver:
         """``procedure`` executed: each subgoal resolved within what the budget leaves.
 
         ``fallback(n_left)`` supplies primitives for a subgoal with no known
-        means; without it such a procedure gives None.
+        means; without it such a procedure gives None.  In context, each subgoal is resolved where the
+        ones before it left its space (its start taken as their subgoal: ``memory.frames``).
         """
+        start = self.context
+        try:
+            return self._execute(procedure, budget, fallback)
+        finally:
+            self.context = start
+
+    def _execute(self, procedure: Procedure, budget: int, fallback) -> Resolution | None:
         parts: list[np.ndarray] = []
         sources: list = []
         used = 0
@@ -145,4 +158,6 @@ class Resolver:
             parts.append(part)
             sources.append(source)
             used += len(part)
+            if self.context is not None and name in self.memory.frames:
+                self.context = {**self.context, self.memory.frames[name]: np.asarray(goal, float)}
         return Resolution(procedure, tuple(sources), np.concatenate(parts))

@@ -6,6 +6,12 @@ An environment is non-rewarding and episodic (paper section 2.1).  It declares
 * ``outcome_spaces``: its named observable spaces Omega_i, in a fixed order;
 * ``context_spaces``: named spaces of the context S observed at reset (e.g.
   object sizes), empty when the world always starts the same;
+* ``context_frames``: the outcome spaces observed relative to where the episode
+  started, {outcome space: context space holding its value at reset (same
+  dimension)}: the static inverse models compare such an outcome as its
+  displacement w - s (an object pushed from where it lay); empty by default;
+* ``model_context``: the context spaces the static inverse models compare
+  contexts on (None, the default: every context space);
 * its parameters: the arguments of ``__init__``, each with a default and a type
   annotation, and in ``PARAMETERS`` their meaning and rule (:class:`EnvParam`); a
   subclass (a preset) may change defaults in ``DEFAULTS`` without repeating ``__init__``.
@@ -106,6 +112,8 @@ class Environment(ABC):
     action_space: ActionSpace
     outcome_spaces: dict[str, OutcomeSpace]
     context_spaces: dict[str, OutcomeSpace] = {}
+    context_frames: dict[str, str] = {}
+    model_context: tuple[str, ...] | None = None
     PARAMETERS: dict[str, EnvParam] = {}
     DEFAULTS: dict = {}
     change_tolerance: float = 1e-9

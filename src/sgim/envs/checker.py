@@ -135,6 +135,14 @@ def spaces(env: Environment, episodes: int, seed: int) -> None:
     for name, space in {**env.outcome_spaces, **env.context_spaces}.items():
         if not isinstance(space, OutcomeSpace) or space.name != name:
             _fail(spaces, f"space {name!r} is misnamed", "the dict key must be the OutcomeSpace's name")
+    for name, frame in env.context_frames.items():
+        if name not in env.outcome_spaces or frame not in env.context_spaces \
+                or env.context_spaces[frame].dim != env.outcome_spaces[name].dim:
+            _fail(spaces, f"context_frames maps {name!r} to {frame!r}",
+                  "context_frames maps an outcome space to a context space of the same dimension")
+    if env.model_context is not None and not set(env.model_context) <= set(env.context_spaces):
+        _fail(spaces, f"model_context names {sorted(set(env.model_context) - set(env.context_spaces))}",
+              "model_context lists context spaces")
     params = env.parameters()
     rebuilt = type(env)(**params).parameters()
     if not _same(params, rebuilt):

@@ -32,8 +32,10 @@ Bounds (``bounds``)
 World (``world_seed``)
     Gymnasium environments randomise their start (Reacher's target, Pusher's object and goal).
     An integer pins it: every ``reset`` is ``gymnasium reset(seed=world_seed)``.  ``None``
-    randomises it from the run's generator at every reset, and the observation at reset is
-    the context ``start`` (static algorithms ignore it; CHIME reads it).
+    randomises it from the run's generator at every reset; the context is then the observation
+    at reset, ``start``, and each outcome's value at reset, ``<k>_start``: every outcome is
+    observed relative to it (``context_frames``), and the static inverse models compare
+    contexts on the ``<k>_start`` spaces (``model_context``; CHIME reads every one).
 
 State
     ``get_state`` holds the generator and MuJoCo's whole integration state
@@ -137,6 +139,11 @@ class GymnasiumEnv(Environment):
         if world_seed is None:
             lo, hi = measured["start"]
             self.context_spaces = {"start": OutcomeSpace(lo, hi, name="start", description=f"{id}'s observation at reset")}
+            for k in self._readers:
+                lo, hi = measured.get(f"{k}_start", measured[k])
+                self.context_spaces[f"{k}_start"] = OutcomeSpace(lo, hi, name=f"{k}_start", description=f"{k} at reset")
+            self.context_frames = {k: f"{k}_start" for k in self._readers}
+            self.model_context = tuple(f"{k}_start" for k in self._readers)
         self.reset(seed=0)
 
     # ----------------------------------------------------------------- set-up
@@ -205,10 +212,14 @@ class GymnasiumEnv(Environment):
         raise ConfigError(f"{where} must be 'body:NAME[:axes]' or 'obs:A:B', got {spec!r}")
 
     def _bounds(self, bounds, margin: float, episodes: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Each outcome space's (low, high), and the start observation's when the world is randomised."""
+        """Each outcome space's (low, high), and the start observation's when the world is randomised (measured
+        when a table of bounds does not give it; each outcome's start has the outcome's bounds)."""
         names = list(self._readers) + (["start"] if self.world_seed is None else [])
         if isinstance(bounds, dict):
             out = {}
+            if "start" in names and "start" not in bounds:
+                out["start"] = self._measured(["start"], margin, episodes)["start"]
+                names.remove("start")
             for k in names:
                 if k not in bounds:
                     raise ConfigError(f"env.bounds: no bounds for {k!r}; give every outcome space or 'auto'")
@@ -223,7 +234,11 @@ class GymnasiumEnv(Environment):
             return out
         if bounds != "auto":
             raise ConfigError(f"env.bounds must be 'auto' or a table of [[low...], [high...]], got {bounds!r}")
-        key = (type(self), repr(sorted(self._parameters.items())))
+        return self._measured(names, margin, episodes)
+
+    def _measured(self, names: list[str], margin: float, episodes: int) -> dict:
+        """:meth:`_measure` of ``names``, once per (class, parameters, names) within a process."""
+        key = (type(self), repr(sorted(self._parameters.items())), tuple(names))
         if key not in _BOUNDS:
             _BOUNDS[key] = self._measure(names, margin, episodes)
         return {k: (lo.copy(), hi.copy()) for k, (lo, hi) in _BOUNDS[key].items()}
@@ -238,7 +253,8 @@ class GymnasiumEnv(Environment):
             for a in self.action_space.sample(rng, int(rng.integers(1, 5))):
                 self._primitive(a, None)
             for k in self._readers:
-                seen[k].append(self._value(k))
+                if k in seen:
+                    seen[k].append(self._value(k))
         out = {}
         for k, values in seen.items():
             v = np.asarray(values, float)
@@ -253,7 +269,9 @@ class GymnasiumEnv(Environment):
         world = None if self.world_seed is not None else int(self.np_random.integers(2**31))
         self._obs = self._reset_gym(world)
         self._rest = self._outcomes()
-        return {"start": self._value("start")} if self.context_spaces else {}
+        if not self.context_spaces:
+            return {}
+        return {"start": self._value("start"), **{f"{k}_start": v.copy() for k, v in self._rest.items()}}
 
     def execute(self, actions: np.ndarray, record: bool = False) -> Observation:
         actions = self.action_space.check_compound(actions)

@@ -64,7 +64,9 @@ Context spaces (returned by ``reset``)
     ``cylinder<i>_radius``, ``cylinder<i>_colour``; ``obstacle<j>`` (position),
     ``obstacle<j>_radius``, ``obstacle<j>_colour``; and, since the world
     persists, ``<k>_start`` for every outcome space k: its value at the start
-    of the episode.
+    of the episode.  Every outcome but the button is a position or a difference
+    of positions, observed relative to its start (``context_frames``: k ->
+    ``<k>_start``): the static inverse models compare displacements.
 
 Ground truth hierarchy (documentation only; the learner is never told)
     wheel command -> robot -> cylinder<i> (pushed by the robot) -> another
@@ -206,6 +208,7 @@ class MobilePush(Environment):
         for s in spaces:
             ctx.append(OutcomeSpace(s.low, s.high, name=f"{s.name}_start", description=f"{s.description} at episode start"))
         self.context_spaces = {s.name: s for s in ctx}
+        self.context_frames = {s.name: f"{s.name}_start" for s in spaces if s.name != "button"}   # displacements
         try:
             self.reset(seed=0)
         except _Crowded as e:

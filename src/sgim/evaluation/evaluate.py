@@ -4,9 +4,15 @@ For every test goal w of every space the learner gives its best means, an
 action or a procedure (no noise, no learning, memory unchanged); the environment executes it from a
 reset and the normalised distance d(w, reached) is recorded (see
 :mod:`sgim.competence`).  Test goal i of every space starts from
-``env.reset(seed=i)``: in an environment whose context is drawn at reset or
-whose world persists across episodes (Setup3), every goal starts from the
-same world at every evaluation, whatever the goals tried before it.  A
+``env.reset(seed=s_i)``, its start seed (s_i = i unless the goal set gives
+seeds, :class:`sgim.evaluation.test_goals.Goals`): in an environment whose
+context is drawn at reset or whose world persists across episodes (Setup3),
+every goal starts from the same world at every evaluation, whatever the goals
+tried before it.  With a static task set in an environment with context spaces
+the means of each goal is the learner's best for the context that reset gives
+(:attr:`sgim.learner.Learner.contextual`).  Besides the mean errors, each
+space's per-goal raw distances (``SpaceScore.raw``) and, given a threshold in raw
+units, the share of goals reached within it (``success``).  A
 space with no known means is judged on the outcome of doing nothing
 (``env.observe()`` after a reset).  A closed-loop means (``means.run``,
 CHIME's plans) acts in the reset world itself, observing between primitives.
@@ -14,20 +20,22 @@ CHIME's plans) acts in the reset world itself, observing between primitives.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..competence import normalised_distance, raw_distance
 from ..envs import Environment
 from ..hierarchy import procedure_pairs
+from .test_goals import start_seeds
 
 
 @dataclass(frozen=True)
 class SpaceScore:
     """Test result of one space: mean and std of normalised distances, mean raw distance, mean number of
     primitives used, the share of goals solved through a procedure, and that share per pair of subgoal
-    spaces (the learned hierarchy, :mod:`sgim.hierarchy`)."""
+    spaces (the learned hierarchy, :mod:`sgim.hierarchy`); the per-goal normalised and raw distances and
+    start seeds, and the share of goals within the raw ``success`` threshold (None without one)."""
 
     error: float
     error_std: float
@@ -35,22 +43,32 @@ class SpaceScore:
     n_primitives: float
     procedure_share: float
     procedure_pairs: dict
+    distances: np.ndarray = field(default=None, compare=False, repr=False)
+    raw: np.ndarray = field(default=None, compare=False, repr=False)
+    seeds: np.ndarray = field(default=None, compare=False, repr=False)
+    success: float | None = None
 
 
 def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = None,
-             distances: dict | None = None) -> dict[str, SpaceScore]:
+             distances: dict | None = None, success: dict[str, float] | None = None) -> dict[str, SpaceScore]:
     """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's);
-    a ``distances`` dict receives each space's per-goal normalised distances."""
+    a ``distances`` dict receives each space's per-goal normalised distances; ``success`` {space: raw
+    threshold} gives the share of goals reached within it."""
     env = env if env is not None else learner.env.clone()
+    contextual = getattr(learner, "contextual", False)
     scores: dict[str, SpaceScore] = {}
     for space_name, g in goals.items():
         space = env.outcome_spaces[space_name]
         reached = np.empty_like(g)
         lengths = np.zeros(len(g))
         by_procedure = np.zeros(len(g), dtype=bool)
-        all_means = learner.exploit_means(space_name, g)
-        for i, means in enumerate(all_means):
-            context = env.reset(seed=i)
+        seeds = start_seeds(goals, space_name)
+        all_means = [None] * len(g) if contextual else learner.exploit_means(space_name, g)
+        for i in range(len(g)):
+            context = env.reset(seed=int(seeds[i]))
+            if contextual:
+                all_means[i] = learner.exploit_means(space_name, g[i:i + 1], context=context)[0]
+            means = all_means[i]
             if means is None:
                 obs = env.observe()
             elif means.run is not None:
@@ -65,6 +83,9 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
         d = normalised_distance(space, g, reached)
         if distances is not None:
             distances[space_name] = d
-        scores[space_name] = SpaceScore(float(d.mean()), float(d.std()), float(raw_distance(space, g, reached).mean()),
-                                        float(lengths.mean()), float(by_procedure.mean()), procedure_pairs(all_means))
+        raw = raw_distance(space, g, reached)
+        threshold = (success or {}).get(space_name)
+        scores[space_name] = SpaceScore(float(d.mean()), float(d.std()), float(raw.mean()),
+                                        float(lengths.mean()), float(by_procedure.mean()), procedure_pairs(all_means),
+                                        d, raw, seeds, None if threshold is None else float((raw <= threshold).mean()))
     return scores

@@ -12,6 +12,12 @@ A run writes the goals it is scored on into its folder (``test_goals.npz``), so 
 and a resumed run use the same ones; ``sgim run --goals FILE.npz`` and ``test_goals=`` give
 one's own (:func:`read`).
 
+Start contexts: test goal i of a space starts from ``env.reset(seed=s_i)``.  A goal set is a
+:class:`Goals` dict {space: (n, dim)} whose ``seeds`` give s per space ((n,) integers, the array
+``<space>:seed`` of the ``.npz``); without them s_i = i (the shipped sets, and every set of an
+environment without context spaces).  Goals generated for an environment with context spaces keep
+the seed of the world each one was reached from, so evaluation starts it from that world.
+
 ``generate(env, n, seed)``: for each space, from a freshly seeded ``env.reset(seed=s)`` (s from
 ``default_rng([seed, 1])``: the same starting distribution as evaluation, see
 :mod:`sgim.evaluation.evaluate`, also for environments whose world persists across resets), it
@@ -47,7 +53,30 @@ DEFAULT_N = 100
 DEFAULT_SEED = 2024
 FILE = "test_goals.npz"
 """The name of the test goals in a run folder."""
+SEED = ":seed"
+"""The suffix of a space's start seeds in a goal file."""
 _CACHE: dict[tuple, dict[str, np.ndarray]] = {}
+
+
+class Goals(dict):
+    """Test goals {space: (n, dim) raw goals}; ``seeds`` {space: (n,) int}: the reset seed each goal starts from
+    (a space without one: goal i from ``reset(seed=i)``)."""
+
+    def __init__(self, goals=(), seeds: dict | None = None) -> None:
+        super().__init__(goals)
+        self.seeds = {k: np.asarray(v, np.int64) for k, v in (seeds or {}).items()}
+
+    def start_seeds(self, space: str) -> np.ndarray:
+        """The reset seed of each goal of ``space``."""
+        return self.seeds[space] if space in self.seeds else np.arange(len(self[space]))
+
+    def copy(self) -> "Goals":
+        return Goals({k: v.copy() for k, v in self.items()}, {k: v.copy() for k, v in self.seeds.items()})
+
+
+def start_seeds(goals: dict, space: str) -> np.ndarray:
+    """The reset seed of each goal of ``space`` in ``goals`` (a plain dict: goal i from seed i)."""
+    return goals.start_seeds(space) if isinstance(goals, Goals) else np.arange(len(goals[space]))
 
 
 def generate(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, max_tries: int = 50) -> dict[str, np.ndarray]:
@@ -55,20 +84,26 @@ def generate(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, max
     rng = np.random.default_rng(seed)
     worlds = np.random.default_rng([seed, 1])
     goals: dict[str, np.ndarray] = {}
+    seeds: dict[str, np.ndarray] = {}
     for space in env.outcome_spaces:
         kept: list[np.ndarray] = []
+        starts: list[int] = []
         for _ in range(n * max_tries):
-            env.reset(seed=int(worlds.integers(2**31)))
+            starts.append(int(worlds.integers(2**31)))
+            env.reset(seed=starts[-1])
             actions = env.demonstrate(space, rng)
             obs = env.execute(actions)
             if obs.changed[space]:
                 kept.append(obs.outcomes[space])
                 if len(kept) == n:
                     break
+            else:
+                starts.pop()
         if len(kept) < n:
             raise RuntimeError(f"{env.name}: only {len(kept)} of {n} test goals reached in {space!r}")
         goals[space] = np.asarray(kept)
-    return goals
+        seeds[space] = np.asarray(starts)
+    return Goals(goals, seeds if env.context_spaces else None)
 
 
 def explore(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, episodes: int | None = None,
@@ -79,8 +114,10 @@ def explore(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, epis
     worlds = np.random.default_rng([seed, 1])
     episodes = 200 * n if episodes is None else int(episodes)
     pool: dict[str, list[np.ndarray]] = {k: [] for k in env.outcome_spaces}
+    starts: dict[str, list[int]] = {k: [] for k in env.outcome_spaces}
     for _ in range(episodes):
-        env.reset(seed=int(worlds.integers(2**31)))
+        world = int(worlds.integers(2**31))
+        env.reset(seed=world)
         rest = env.observe().outcomes
         obs = env.execute(env.action_space.sample(rng, int(rng.integers(1, longest + 1))))
         for k, space in env.outcome_spaces.items():
@@ -88,20 +125,23 @@ def explore(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, epis
                 moved = np.linalg.norm(space.normalise(obs.outcomes[k]) - space.normalise(rest[k]))
                 if not moved < min_change:     # NaN at reset counts as a change
                     pool[k].append(np.asarray(obs.outcomes[k], float))
+                    starts[k].append(world)
         if all(len(v) >= 10 * n for v in pool.values()):
             break
-    goals = {}
+    goals, seeds = {}, {}
     for k, found in pool.items():
         if len(found) < n:
             raise ConfigError(f"{env.name}: random exploration reached {k!r} only {len(found)} times in {episodes} "
                               f"episodes (n = {n} test goals needed); give test goals (sgim run --goals FILE.npz)")
-        goals[k] = spread(np.asarray(found), env.outcome_spaces[k], n)
-    return goals
+        chosen = spread(np.asarray(found), env.outcome_spaces[k], n, indices=True)
+        goals[k] = np.asarray(found)[chosen].copy()
+        seeds[k] = np.asarray(starts[k])[chosen]
+    return Goals(goals, seeds if env.context_spaces else None)
 
 
-def spread(points: np.ndarray, space, n: int) -> np.ndarray:
+def spread(points: np.ndarray, space, n: int, indices: bool = False) -> np.ndarray:
     """``n`` of ``points`` spread by farthest-point sampling in the normalised space, from the point nearest
-    their mean."""
+    their mean (their indices with ``indices``)."""
     u = space.normalise(points)
     chosen = [int(np.argmin(np.linalg.norm(u - u.mean(axis=0), axis=1)))]
     d = np.linalg.norm(u - u[chosen[0]], axis=1)
@@ -109,7 +149,7 @@ def spread(points: np.ndarray, space, n: int) -> np.ndarray:
         i = int(np.argmax(d))
         chosen.append(i)
         d = np.minimum(d, np.linalg.norm(u - u[i], axis=1))
-    return points[chosen].copy()
+    return np.asarray(chosen) if indices else points[chosen].copy()
 
 
 def shipped(env_name: str) -> dict[str, np.ndarray] | None:
@@ -138,7 +178,8 @@ def goals_for(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) ->
     key = (env_reference(cls), json.dumps(env.parameters(), sort_keys=True), n, seed)
     if key not in _CACHE:
         _CACHE[key] = make(env.clone(), n, seed)
-    return {k: v.copy() for k, v in _CACHE[key].items()}
+    made = _CACHE[key]
+    return made.copy() if isinstance(made, Goals) else {k: v.copy() for k, v in made.items()}
 
 
 def make(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> dict[str, np.ndarray]:
@@ -148,20 +189,24 @@ def make(env: Environment, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> dict
 
 
 def digest(goals: dict[str, np.ndarray]) -> str:
-    """A short sha256 of a goal set (its spaces, shapes and values)."""
+    """A short sha256 of a goal set (its spaces, shapes and values, and its start seeds where it has some)."""
     h = hashlib.sha256()
     for k in sorted(goals):
         a = np.ascontiguousarray(goals[k], dtype=float)
         h.update(f"{k}\0{a.shape}\0".encode())
         h.update(a.tobytes())
+    for k, v in sorted(getattr(goals, "seeds", {}).items()):
+        h.update(f"{k}{SEED}\0".encode())
+        h.update(np.ascontiguousarray(v, np.int64).tobytes())
     return h.hexdigest()[:16]
 
 
 def save(path: str | Path, goals: dict[str, np.ndarray]) -> Path:
     """Write a goal set as ``.npz`` (one (n, dim) array per space), atomically."""
     path = Path(path)
+    seeds = {f"{k}{SEED}": np.asarray(v, np.int64) for k, v in getattr(goals, "seeds", {}).items()}
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez(f, **{k: np.asarray(v, float) for k, v in goals.items()})
+        np.savez(f, **{k: np.asarray(v, float) for k, v in goals.items()}, **seeds)
     return path
 
 
@@ -185,6 +230,11 @@ def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str,
     order; ConfigError naming ``where`` and what is wrong."""
     if not isinstance(goals, dict) or not goals:
         raise ConfigError(f"{where}: holds no goals")
+    seeds = dict(getattr(goals, "seeds", {}))
+    seeds.update({k[: -len(SEED)]: v for k, v in goals.items() if k.endswith(SEED)})
+    goals = {k: v for k, v in goals.items() if not k.endswith(SEED)}
+    if not goals:
+        raise ConfigError(f"{where}: holds no goals")
     out = {}
     for k, g in goals.items():
         if k not in env.outcome_spaces:
@@ -196,7 +246,13 @@ def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str,
         if not np.all(np.isfinite(g)):
             raise ConfigError(f"{where}: {k!r} holds a non-finite goal")
         out[k] = g.astype(float)
-    return {k: out[k] for k in env.outcome_spaces if k in out}
+    for k, v in seeds.items():
+        v = np.asarray(v)
+        if k not in out or v.shape != (len(out[k]),) or v.dtype.kind not in "iu":
+            raise ConfigError(f"{where}: '{k}{SEED}' must be {len(out.get(k, ()))} integer reset seeds of the goals of {k!r}, "
+                              f"got {v.dtype} {v.shape}")
+    ordered = {k: out[k] for k in env.outcome_spaces if k in out}
+    return Goals(ordered, seeds) if seeds else ordered
 
 
 def source(env: Environment) -> str:

@@ -8,9 +8,13 @@
                              end, the last two kept (see :mod:`sgim.store.checkpoint`)
     OUT/episodes.parquet     one row per episode: episode, strategy, teacher, task, goal,
                              reached (outcome in the goal's space, null if none), n_primitives,
-                             competence, procedure (subgoal spaces) and subgoals (null if none)
+                             competence, procedure (subgoal spaces) and subgoals (null if none), and
+                             in an environment with context spaces ``context.<space>``: the context at reset
     OUT/metrics.parquet      one row per (evaluation, space): episode, space, error, error_std,
                              error_raw, n_primitives, procedure_share
+    OUT/goal_distances.parquet  one row per (evaluation, space, test goal): episode, space, goal (its
+                             index), seed (the reset it started from), error, error_raw: what a success
+                             share within a raw threshold is computed from (``sgim results --success``)
     OUT/summary.json         env, algorithm, seed, episodes, timings, final errors, test sequence
                              length, strategy shares, the hierarchy (test phase ``hierarchy``; learned
                              while exploring ``hierarchy_learned``, and at every evaluation
@@ -50,7 +54,7 @@ from ..statistics import strategy_share, teacher_share
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
 from ..store.results import is_finished, read_parquet
-from ..store.tables import episodes_table, metrics_table, write_parquet
+from ..store.tables import episodes_table, goal_distances_table, metrics_table, write_parquet
 from ..files import DamagedFileError, check_folder, make_folder, read_json_object, write_json, write_text
 from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
@@ -71,6 +75,7 @@ class RunState:
     each evaluation, and the seconds spent so far."""
 
     rows: list = field(default_factory=list)
+    goal_rows: list = field(default_factory=list)
     next_eval: int = 0
     pairs: dict = field(default_factory=dict)
     learned: list = field(default_factory=list)
@@ -293,9 +298,12 @@ def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, 
         if learner.episode == eval_point(state.next_eval, episodes, eval_every):
             te = time.perf_counter()
             scores = evaluate(learner, goals, eval_env)
+            if not hasattr(state, "goal_rows"):   # a checkpoint written before the per-goal distances
+                state.goal_rows = []
             for space, s in scores.items():
                 state.rows.append([learner.episode, space, s.error, s.error_std, s.error_raw, s.n_primitives,
                                    s.procedure_share])
+                state.goal_rows.append([learner.episode, space, s.seeds.tolist(), s.distances.tolist(), s.raw.tolist()])
             state.pairs = {k: s.procedure_pairs for k, s in scores.items() if s.procedure_pairs}
             state.learned.append({"episode": learner.episode, "hierarchy": learner.hierarchy.table(learner.tasks)})
             state.next_eval += 1
@@ -326,6 +334,7 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
     metrics = metrics_table(state.rows)
     write_parquet(out / "episodes.parquet", episodes_table(learner))
     write_parquet(out / "metrics.parquet", metrics)
+    write_parquet(out / "goal_distances.parquet", goal_distances_table(getattr(state, "goal_rows", [])))
     summary = _summary(learner, state, run_table, goals)
     _figures(out, learner, summary, metrics, run_table)
     write_json(out / "summary.json", summary)
@@ -351,7 +360,8 @@ def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) ->
         "test_sequence_length": {r[1]: r[5] for r in last},
         "test_procedure_share": {r[1]: r[6] for r in last},
         "strategy_share": strategy_share(memory),
-        "test_goals": {"digest": goal_sets.digest(goals), "goals": {k: len(v) for k, v in goals.items()}},
+        "test_goals": {"digest": goal_sets.digest(goals), "goals": {k: len(v) for k, v in goals.items()},
+                       **({"start_seeds": sorted(goals.seeds)} if getattr(goals, "seeds", None) else {})},
     }
     if memory.teacher_names:
         summary["teacher_share"] = teacher_share(memory)

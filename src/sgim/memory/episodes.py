@@ -11,6 +11,20 @@ model L_T of the action level, "which known action reached closest".  A
 second index per space holds only the episodes executed through a procedure
 whose subgoals lie in other spaces: the procedure inverse model, "which known
 procedure reached closest" (a procedure is a decomposition into *other* tasks).
+
+Context (the task's S_T, paper section 3)
+    In an environment with context spaces every episode records the context s
+    observed at its reset (one column per context space), and each outcome space
+    has a third index, the contextual inverse model L_T(s, w): over the points
+    ``[u(w) - u(w_0), w_c * v(s) / sqrt(dim v)]``, where u normalises the outcome
+    space, ``u(w_0)`` is the outcome's value at reset when the environment observes
+    it relative to the start (``context_frames``; 0 otherwise), v(s) the normalised
+    context (the ``model_context`` spaces, every one by default) and ``w_c`` the
+    weight ``context.weight``.  A query for goal u_g in context s asks for
+    ``[u_g - u(s_0), w_c v(s) / sqrt(dim v)]``: the episodes whose displacement is near the
+    goal's and whose context is near, at the joint distance
+    ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  Without
+    context spaces nothing of this exists and every query is the one above.
 """
 
 from __future__ import annotations
@@ -26,8 +40,17 @@ from .index import NNIndex
 class Memory:
     """Preallocated, growing columns of episodes with one NN index per outcome space."""
 
+    contexts: dict[str, OutcomeSpace] = {}   # class defaults: a checkpoint of a context-free memory has none
+    frames: dict[str, str] = {}
+    model_context: tuple[str, ...] = ()
+    context_weight: float = 0.0
+    context: dict[str, np.ndarray] = {}
+    joint_index: dict[str, NNIndex] = {}
+
     def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
-                 strategies: list[str], capacity: int = 1024, procedure_length: int = 2) -> None:
+                 strategies: list[str], capacity: int = 1024, procedure_length: int = 2,
+                 contexts: dict[str, OutcomeSpace] | None = None, frames: dict[str, str] | None = None,
+                 model_context: tuple[str, ...] | None = None, context_weight: float = 1.0) -> None:
         self.spaces = dict(spaces)
         self.names = list(spaces)
         self.strategy_names = list(strategies)
@@ -58,6 +81,14 @@ class Memory:
         self.procedure_index = {k: NNIndex(s.dim) for k, s in spaces.items()}
         self.pair_index: dict[tuple[str, tuple[str, ...]], NNIndex] = {}   # (space, credited spaces) -> index
         self._space_code = {k: i for i, k in enumerate(self.names)}
+        if contexts:
+            self.contexts = dict(contexts)
+            self.frames = dict(frames or {})
+            self.model_context = tuple(contexts if model_context is None else model_context)
+            self.context_weight = float(context_weight)
+            self.context = {k: np.full((cap, c.dim), np.nan) for k, c in contexts.items()}
+            dc = sum(contexts[k].dim for k in self.model_context)
+            self.joint_index = {k: NNIndex(s.dim + dc) for k, s in spaces.items()}
 
     def __len__(self) -> int:
         return self.n
@@ -86,13 +117,16 @@ class Memory:
         self.subgoal_means = grown(self.subgoal_means, -1)
         self.outcomes = {k: grown(v, np.nan) for k, v in self.outcomes.items()}
         self.changed = {k: grown(v, False) for k, v in self.changed.items()}
+        if self.contexts:
+            self.context = {k: grown(v, np.nan) for k, v in self.context.items()}
 
     def add(self, actions: np.ndarray, outcomes: dict[str, np.ndarray], changed: dict[str, bool], *,
             strategy: int, task: int = -1, goal: np.ndarray | None = None, competence: float = np.nan,
-            teacher: int = -1, procedure: Procedure | None = None, means: tuple | None = None) -> int:
+            teacher: int = -1, procedure: Procedure | None = None, means: tuple | None = None,
+            context: dict[str, np.ndarray] | None = None) -> int:
         """Record one episode; returns its id (the episode number, from 0).  ``means``: how each subgoal of
         ``procedure`` was resolved (an episode id, a nested resolution with ``procedure`` and ``means``, or
-        None), see the module docstring."""
+        None), see the module docstring; ``context``: the context at its reset (with context spaces)."""
         if self.n == self.capacity:
             self._grow()
         i = self.n
@@ -119,8 +153,46 @@ class Memory:
                 self.index[k].add(u, i)
                 if procedure is not None:
                     self._index_credit(k, u, i, procedure)
+        if self.contexts:
+            self._record_context(i, context)
         self.n += 1
         return i
+
+    # ------------------------------------------------------------------ context
+    def _record_context(self, i: int, context: dict[str, np.ndarray] | None) -> None:
+        """Write episode ``i``'s context and put its changed outcomes in the contextual indexes."""
+        if context is None:
+            raise ValueError("an environment with context spaces: every episode records its context")
+        for k in self.contexts:
+            self.context[k][i] = context[k]
+        v = self._context_point(context)
+        for k in self.spaces:
+            if self.changed[k][i]:
+                self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context), v]), i)
+
+    def _context_point(self, context: dict[str, np.ndarray]) -> np.ndarray:
+        """``w_c v(s) / sqrt(dim v)``: the context part of a contextual index's point (NaN read as 0)."""
+        parts = [self.contexts[k].normalise(np.asarray(context[k], float)) for k in self.model_context]
+        v = np.concatenate(parts) if parts else np.empty(0)
+        return np.nan_to_num(v) * (self.context_weight / np.sqrt(max(1, v.size)))
+
+    def _displacement(self, space: str, outcome: np.ndarray, context: dict[str, np.ndarray]) -> np.ndarray:
+        """``u(w) - u(w_0)`` in ``space``'s frame at ``context`` (``u(w)`` without a frame)."""
+        u = self.spaces[space].normalise(np.asarray(outcome, float))
+        frame = self.frames.get(space)
+        if frame is None:
+            return u
+        return u - self.spaces[space].normalise(np.asarray(context[frame], float))
+
+    def relative_goals(self, space: str, goals_u: np.ndarray, context: dict[str, np.ndarray]) -> np.ndarray:
+        """Normalised goals of ``space`` as points of its contextual index at ``context`` (m, dim + dim v)."""
+        goals_u = np.atleast_2d(goals_u)
+        shift = 0.0
+        frame = self.frames.get(space)
+        if frame is not None:
+            shift = self.spaces[space].normalise(np.asarray(context[frame], float))
+        v = self._context_point(context)
+        return np.concatenate([goals_u - shift, np.broadcast_to(v, (len(goals_u), v.size))], axis=1)
 
     def _index_credit(self, space: str, u: np.ndarray, i: int, procedure: Procedure) -> None:
         """Put episode ``i`` (outcome ``u`` in ``space``, run through ``procedure``) in the procedure indexes
@@ -254,43 +326,58 @@ class Memory:
         j = int(np.argmin(length_cost(d[0], self.n_primitives[ids[0]], gamma)))
         return int(ids[0, j]), float(d[0, j])
 
-    def reached_sample(self, space: str, rng: np.random.Generator) -> np.ndarray:
+    def reached_sample(self, space: str, rng: np.random.Generator, context: dict | None = None) -> np.ndarray:
         """A raw outcome of ``space`` drawn uniformly among those the episodes reached (changed), or uniformly
-        in the space before any."""
+        in the space before any.  At ``context``, in a space observed relative to its start (``frames``): a
+        displacement reached, from where the space starts now (clipped to its box): what is reachable here."""
         index = self.index[space]
         if index.n == 0:
             return self.spaces[space].sample(rng)
-        return self.spaces[space].denormalise(index.points[int(rng.integers(index.n))].copy())
+        j = int(rng.integers(index.n))
+        if context is None or space not in self.frames:
+            return self.spaces[space].denormalise(index.points[j].copy())
+        box = self.spaces[space]
+        u = self.joint_index[space].points[j, : box.dim] + box.normalise(np.asarray(context[self.frames[space]], float))
+        return box.denormalise(np.clip(u, 0.0, 1.0))
 
     def compound(self, i: int) -> np.ndarray:
         """The compound action of episode ``i`` as an (n, p) array (a copy)."""
         return self.actions[i, : self.n_primitives[i]].copy()
 
     def best_means(self, space: str, goals_u: np.ndarray, k: int, gamma: float,
-                   max_primitives: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   max_primitives: int | None = None,
+                   context: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each normalised goal, the episode among its k nearest whose cost d * gamma^n is least; with a
         budget of ``max_primitives``, among those of at most that many primitives, searching past the k
-        nearest (4k, 16k, ... nearest) for a goal none of whose k nearest fits.
+        nearest (4k, 16k, ... nearest) for a goal none of whose k nearest fits.  At ``context`` (a memory
+        with context spaces), nearest in the contextual index (see the module docstring).
 
         Returns ``(episode ids, costs, distances)``, each of length m; id -1 when
         the space has no data (or no episode short enough).
         """
+        if context is not None and self.contexts:
+            index = self.joint_index[space]
+            goals_u = self.relative_goals(space, goals_u, context)
+            if np.ndim(goals_u) == 2 and len(goals_u) == 1 and k == 1:
+                goals_u = goals_u[0]
+        else:
+            index = self.index[space]
         if k == 1 and np.ndim(goals_u) == 1:
-            found = self._best_mean_one(space, goals_u, gamma, max_primitives)
-            if found[0][0] >= 0 or max_primitives is None or len(self.index[space]) <= 1:
+            found = self._best_mean_one(index, goals_u, gamma, max_primitives)
+            if found[0][0] >= 0 or max_primitives is None or len(index) <= 1:
                 return found
-        best, cost, dist = self._best_of_nearest(space, goals_u, k, gamma, max_primitives)   # one goal: its own path
+        best, cost, dist = self._best_of_nearest(index, goals_u, k, gamma, max_primitives)   # one goal: its own path
         missing = np.flatnonzero(best < 0)
         kk = k
-        while missing.size and max_primitives is not None and kk < len(self.index[space]):
+        while missing.size and max_primitives is not None and kk < len(index):
             kk *= 4
-            b, c, d = self._best_of_nearest(space, np.atleast_2d(goals_u)[missing], kk, gamma, max_primitives)
+            b, c, d = self._best_of_nearest(index, np.atleast_2d(goals_u)[missing], kk, gamma, max_primitives)
             best[missing], cost[missing], dist[missing] = b, c, d
             missing = missing[b < 0]
         return best, cost, dist
 
-    def _best_of_nearest(self, space: str, goals: np.ndarray, k: int, gamma: float, max_primitives: int | None):
-        d, ids = self.index[space].query(goals, k)
+    def _best_of_nearest(self, index: NNIndex, goals: np.ndarray, k: int, gamma: float, max_primitives: int | None):
+        d, ids = index.query(goals, k)
         m = len(d)
         if d.shape[1] == 0:
             return np.full(m, -1), np.full(m, np.inf), np.full(m, np.inf)
@@ -304,10 +391,10 @@ class Memory:
         c = cost[rows, j]
         return np.where(np.isfinite(c), best, -1), c, d[rows, j]
 
-    def _best_mean_one(self, space: str, goal_u: np.ndarray, gamma: float, max_primitives: int | None):
+    def _best_mean_one(self, index: NNIndex, goal_u: np.ndarray, gamma: float, max_primitives: int | None):
         """:meth:`best_means` of one goal with k = 1 (the per-episode path of SAGG-RIAC's 1-NN): the same
         arithmetic on the nearest episode alone."""
-        d, i = self.index[space].nearest(goal_u)
+        d, i = index.nearest(goal_u)
         if i < 0:
             return np.full(1, -1), np.full(1, np.inf), np.full(1, np.inf)
         n = self.n_primitives[i]

@@ -1,5 +1,5 @@
-"""The tables of a run folder, as pyarrow Tables written to Parquet: the episode log (episodes.parquet) and the
-test metrics (metrics.parquet); the columns are listed in :mod:`sgim.experiments.run`."""
+"""The tables of a run folder, as pyarrow Tables written to Parquet: the episode log (episodes.parquet), the
+test metrics (metrics.parquet) and each test goal's distances (goal_distances.parquet); the columns are listed in :mod:`sgim.experiments.run`."""
 
 from __future__ import annotations
 
@@ -19,6 +19,40 @@ METRICS = (("episode", pa.int64()), ("space", pa.string()), ("error", pa.float64
 def metrics_table(rows: list) -> pa.Table:
     """metrics.parquet from rows (episode, space, error, error_std, error_raw, n_primitives, procedure_share)."""
     return pa.table({name: pa.array([r[i] for r in rows], kind) for i, (name, kind) in enumerate(METRICS)})
+
+
+GOAL_DISTANCES = (("episode", pa.int64()), ("space", pa.string()), ("goal", pa.int64()), ("seed", pa.int64()),
+                  ("error", pa.float64()), ("error_raw", pa.float64()))
+"""The columns of goal_distances.parquet, one row per (evaluation, space, test goal)."""
+
+
+def goal_distances_table(rows: list) -> pa.Table:
+    """goal_distances.parquet from rows (episode, space, seeds, normalised distances, raw distances), one per
+    (evaluation, space), each list over the space's test goals."""
+    cols: dict[str, list] = {name: [] for name, _ in GOAL_DISTANCES}
+    for episode, space, seeds, d, raw in rows:
+        n = len(d)
+        cols["episode"] += [episode] * n
+        cols["space"] += [space] * n
+        cols["goal"] += list(range(n))
+        cols["seed"] += list(seeds)
+        cols["error"] += list(d)
+        cols["error_raw"] += list(raw)
+    return pa.table({name: pa.array(cols[name], kind) for name, kind in GOAL_DISTANCES})
+
+
+def success_share(table: pa.Table, thresholds: dict[str, float]) -> dict[str, float]:
+    """Per space of ``thresholds`` {space: raw threshold}: the share of the last evaluation's test goals whose
+    raw distance is within it (goal_distances.parquet)."""
+    episode = np.asarray(table.column("episode"))
+    space = np.asarray(table.column("space").to_pylist(), dtype=object)
+    raw = np.asarray(table.column("error_raw"), float)
+    last = episode == episode.max() if len(episode) else np.zeros(0, bool)
+    out = {}
+    for k, t in thresholds.items():
+        rows = last & (space == k)
+        out[k] = float((raw[rows] <= t).mean()) if rows.any() else float("nan")
+    return out
 
 
 def write_parquet(path: Path, table: pa.Table) -> None:
@@ -66,6 +100,8 @@ def episodes_table(learner) -> pa.Table:
         "n_primitives": pa.array(m.n_primitives[:n], pa.int16()),
         "competence": pa.array(comp, pa.float64(), mask=np.isnan(comp)),
         **procedure_columns(m, codes, has_proc),
+        **{f"context.{k}": _ragged(m.context[k][:n], np.full(n, c.dim), np.ones(n, dtype=bool))
+           for k, c in m.contexts.items()},
     })
 
 

@@ -12,7 +12,9 @@ the unit box); otherwise it tries new subgoals, each an outcome the learner
 has reached in its space (uniform among them: a subgoal it has means for;
 measured after 8,000 IM-PB episodes on Setup1, 34 % of the pen outcomes
 reached lie on the paper, against 6 % of the pen's box, so a new (pen, pen)
-procedure draws on the paper 30 times as often as with uniform subgoals).
+procedure draws on the paper 30 times as often as with uniform subgoals; in a
+space the environment observes relative to its start, a displacement reached,
+from where the space starts in the current context).
 The procedure is then executed through the learner's own means
 (:meth:`sgim.procedures.Resolver.execute`) within ``max_primitives``; a
 subgoal with no known means gets one random primitive.  So each
@@ -60,5 +62,5 @@ class ProcedureBabbling(Strategy):
         if found is not None and rng.random() < competence(found[1], learner.scale):
             procedure = perturb_procedure(found[0], learner.env.outcome_spaces, self.noise, rng)
         else:
-            procedure = Procedure(names, tuple(learner.memory.reached_sample(n, rng) for n in names))
+            procedure = Procedure(names, tuple(learner.memory.reached_sample(n, rng, learner.context) for n in names))
         return run_procedure(learner, procedure, self.max_primitives, rng)
