@@ -8,6 +8,7 @@ exit code 130; a run stops at its next episode, its last checkpoint intact (:dat
 
 from __future__ import annotations
 
+import math
 import re
 import signal
 import sys
@@ -124,6 +125,21 @@ app = typer.Typer(cls=_Commands, add_completion=False, no_args_is_help=True, pre
 def die(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(2)
+
+
+def parse_success(items: list[str]) -> dict[str, float]:
+    """``--success SPACE=THRESHOLD`` options as {space: raw threshold >= 0}; a malformed one exits 2."""
+    out = {}
+    for item in items:
+        space, sep, value = item.partition("=")
+        try:
+            threshold = float(value)
+        except ValueError:
+            threshold = math.nan
+        if not sep or not space or not threshold >= 0 or math.isinf(threshold):
+            die(f"--success must be SPACE=THRESHOLD with a threshold >= 0 in the space's raw units, got {item!r}")
+        out[space] = threshold
+    return out
 
 
 def _warn(message: str) -> None:

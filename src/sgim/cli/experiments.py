@@ -9,7 +9,7 @@ from typing import List, Optional
 import typer
 
 from ..config import parse_overrides
-from .app import INTERRUPTS, app, die
+from .app import INTERRUPTS, app, die, parse_success
 
 
 @app.command()
@@ -26,11 +26,14 @@ def run(
     goals: Optional[Path] = typer.Option(None, help="test goals to score the run on: a .npz of one (n, dim) array "
                                                     "per outcome space (default: the environment's)"),
     quiet: bool = typer.Option(False, help="no progress bar"),
+    success: List[str] = typer.Option([], help="SPACE=THRESHOLD (raw units, repeatable): print the share of test "
+                                               "goals reached within it at the end"),
 ) -> None:
     """Run one experiment and write its folder (config, test goals, checkpoints, episodes, metrics, summary, plots)."""
     from ..experiments.run import run_experiment, validate
 
     overrides = parse_overrides(set_)
+    thresholds = parse_success(success)
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
@@ -64,6 +67,12 @@ def run(
                f"({s['episodes_per_s']} episodes/s in training)")
     typer.echo("final test error: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
                                                 for k, v in s["final_error"].items()))
+    if thresholds:
+        from ..store.results import read_parquet
+        from ..store.tables import success_share
+
+        for k, share in success_share(read_parquet(result.out / "goal_distances.parquet"), thresholds).items():
+            typer.echo(f"success within {thresholds[k]:g} of {k}: " + ("-" if share != share else f"{share:.2f}"))
     typer.echo(f"results: {result.out}/  plot: {result.out / 'learning_curves.png'}")
 
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
 from ..config import ConfigError
-from .app import _one_line, _warn, app, die
+from .app import _one_line, _warn, app, die, parse_success
 
 
 @app.command()
@@ -17,6 +17,8 @@ def results(
     root: Path = typer.Argument(..., help="folder holding run folders (a sweep's output root, or any folder)"),
     format_: str = typer.Option("table", "--format", help="table (mean +- sem over seeds), json or csv (records)"),
     curves: bool = typer.Option(False, help="json / csv: every evaluation, not only the final one"),
+    success: List[str] = typer.Option([], help="SPACE=THRESHOLD (raw units, repeatable): the share of test goals "
+                                               "reached within it"),
 ) -> None:
     """Final test error per space per (env, algorithm) over seeds, and episodes/s, of every finished run under ROOT
     (a run folder with a damaged file is left out with a warning naming the file)."""
@@ -29,15 +31,16 @@ def results(
         die(f"--format must be table, json or csv, got {format_!r}")
     if not root.is_dir():
         die(f"no such folder: {root}")
+    thresholds = parse_success(success)
     runs, unfinished = find_runs(root, notify=_warn)
     if not runs:
         die(f"no finished run folder under {root}" + (f" ({len(unfinished)} unfinished)" if unfinished else ""))
     if unfinished:
         typer.echo(f"note: {len(unfinished)} unfinished run folder(s) left out", err=True)
     if format_ == "table":
-        typer.echo(format_table(aggregate(runs)))
+        typer.echo(format_table(aggregate(runs, success=thresholds)))
         return
-    recs = records(runs, curves=curves)
+    recs = records(runs, curves=curves, success=thresholds)
     if format_ == "json":
         typer.echo(json.dumps(recs, indent=1, allow_nan=False))
     else:

@@ -10,8 +10,9 @@ An environment is non-rewarding and episodic (paper section 2.1).  It declares
   started, {outcome space: context space holding its value at reset (same
   dimension)}: the static inverse models compare such an outcome as its
   displacement w - s (an object pushed from where it lay); empty by default;
-* ``model_context``: the context spaces the static inverse models compare
-  contexts on (None, the default: every context space);
+* ``model_context``: the task's context S_T of the static algorithms' predefined
+  tasks, {outcome space: the context spaces its inverse model compares contexts
+  on}; a space not listed (and every space by default) uses every context space;
 * its parameters: the arguments of ``__init__``, each with a default and a type
   annotation, and in ``PARAMETERS`` their meaning and rule (:class:`EnvParam`); a
   subclass (a preset) may change defaults in ``DEFAULTS`` without repeating ``__init__``.
@@ -113,7 +114,7 @@ class Environment(ABC):
     outcome_spaces: dict[str, OutcomeSpace]
     context_spaces: dict[str, OutcomeSpace] = {}
     context_frames: dict[str, str] = {}
-    model_context: tuple[str, ...] | None = None
+    model_context: dict[str, tuple[str, ...]] = {}
     PARAMETERS: dict[str, EnvParam] = {}
     DEFAULTS: dict = {}
     change_tolerance: float = 1e-9

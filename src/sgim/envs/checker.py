@@ -140,9 +140,10 @@ def spaces(env: Environment, episodes: int, seed: int) -> None:
                 or env.context_spaces[frame].dim != env.outcome_spaces[name].dim:
             _fail(spaces, f"context_frames maps {name!r} to {frame!r}",
                   "context_frames maps an outcome space to a context space of the same dimension")
-    if env.model_context is not None and not set(env.model_context) <= set(env.context_spaces):
-        _fail(spaces, f"model_context names {sorted(set(env.model_context) - set(env.context_spaces))}",
-              "model_context lists context spaces")
+    for name, used in env.model_context.items():
+        if name not in env.outcome_spaces or not set(used) <= set(env.context_spaces):
+            _fail(spaces, f"model_context maps {name!r} to {list(used)}",
+                  "model_context maps an outcome space to context spaces")
     params = env.parameters()
     rebuilt = type(env)(**params).parameters()
     if not _same(params, rebuilt):

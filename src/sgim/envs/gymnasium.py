@@ -143,7 +143,7 @@ class GymnasiumEnv(Environment):
                 lo, hi = measured.get(f"{k}_start", measured[k])
                 self.context_spaces[f"{k}_start"] = OutcomeSpace(lo, hi, name=f"{k}_start", description=f"{k} at reset")
             self.context_frames = {k: f"{k}_start" for k in self._readers}
-            self.model_context = tuple(f"{k}_start" for k in self._readers)
+            self.model_context = {k: tuple(f"{j}_start" for j in self._readers) for k in self._readers}
         self.reset(seed=0)
 
     # ----------------------------------------------------------------- set-up

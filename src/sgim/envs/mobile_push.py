@@ -66,7 +66,10 @@ Context spaces (returned by ``reset``)
     persists, ``<k>_start`` for every outcome space k: its value at the start
     of the episode.  Every outcome but the button is a position or a difference
     of positions, observed relative to its start (``context_frames``: k ->
-    ``<k>_start``): the static inverse models compare displacements.
+    ``<k>_start``): the static inverse models compare displacements.  The context
+    S_T of each task (``model_context``): its own start, the robot's, and for every
+    cylinder it involves ``cylinder<i>_rel_start`` (where the robot starts relative
+    to it); the button's, also every cylinder's relative to the button.
 
 Ground truth hierarchy (documentation only; the learner is never told)
     wheel command -> robot -> cylinder<i> (pushed by the robot) -> another
@@ -209,6 +212,7 @@ class MobilePush(Environment):
             ctx.append(OutcomeSpace(s.low, s.high, name=f"{s.name}_start", description=f"{s.description} at episode start"))
         self.context_spaces = {s.name: s for s in ctx}
         self.context_frames = {s.name: f"{s.name}_start" for s in spaces if s.name != "button"}   # displacements
+        self.model_context = {k: self._task_context(k) for k in self.outcome_spaces}
         try:
             self.reset(seed=0)
         except _Crowded as e:
@@ -270,6 +274,14 @@ class MobilePush(Environment):
         self.world = World.from_dict(state, "world.")
         self.start = World.from_dict(state, "start.")
         self._start_outcomes = self._outcomes(self.start)
+
+    def _task_context(self, space: str) -> tuple[str, ...]:
+        """S_T of a task of the static algorithms: the space's own start, the robot's (the walls stop it), and
+        where the robot starts relative to each cylinder the space involves (a cylinder moves only where the
+        robot meets it); the button's, every cylinder's relative to the robot and to the button."""
+        cylinders = [f"cylinder{i}" for i in range(1, self.n_cyl + 1) if f"cylinder{i}" in space or space == "button"]
+        button = [f"{c}_rel_button_start" for c in cylinders] if space == "button" else []
+        return tuple(dict.fromkeys([f"{space}_start", "robot_start", *(f"{c}_rel_start" for c in cylinders), *button]))
 
     # ------------------------------------------------------------------ the world
     def _outcomes(self, w: World) -> dict[str, np.ndarray]:

@@ -16,12 +16,12 @@ Context (the task's S_T, paper section 3)
     In an environment with context spaces every episode records the context s
     observed at its reset (one column per context space), and each outcome space
     has a third index, the contextual inverse model L_T(s, w): over the points
-    ``[u(w) - u(w_0), w_c * v(s) / sqrt(dim v)]``, where u normalises the outcome
+    ``[u(w) - u(w_0), w_c * v_T(s) / sqrt(dim v_T)]``, where u normalises the outcome
     space, ``u(w_0)`` is the outcome's value at reset when the environment observes
-    it relative to the start (``context_frames``; 0 otherwise), v(s) the normalised
-    context (the ``model_context`` spaces, every one by default) and ``w_c`` the
-    weight ``context.weight``.  A query for goal u_g in context s asks for
-    ``[u_g - u(s_0), w_c v(s) / sqrt(dim v)]``: the episodes whose displacement is near the
+    it relative to the start (``context_frames``; 0 otherwise), v_T(s) the normalised
+    context of the task, S_T (the environment's ``model_context`` of the space, every
+    context space by default) and ``w_c`` the weight ``context.weight``.  A query for
+    goal u_g in context s asks for ``[u_g - u(s_0), w_c v_T(s) / sqrt(dim v_T)]``: the episodes whose displacement is near the
     goal's and whose context is near, at the joint distance
     ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  Without
     context spaces nothing of this exists and every query is the one above.
@@ -42,7 +42,7 @@ class Memory:
 
     contexts: dict[str, OutcomeSpace] = {}   # class defaults: a checkpoint of a context-free memory has none
     frames: dict[str, str] = {}
-    model_context: tuple[str, ...] = ()
+    model_context: dict[str, tuple[str, ...]] = {}
     context_weight: float = 0.0
     context: dict[str, np.ndarray] = {}
     joint_index: dict[str, NNIndex] = {}
@@ -50,7 +50,7 @@ class Memory:
     def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
                  strategies: list[str], capacity: int = 1024, procedure_length: int = 2,
                  contexts: dict[str, OutcomeSpace] | None = None, frames: dict[str, str] | None = None,
-                 model_context: tuple[str, ...] | None = None, context_weight: float = 1.0) -> None:
+                 model_context: dict[str, tuple[str, ...]] | None = None, context_weight: float = 1.0) -> None:
         self.spaces = dict(spaces)
         self.names = list(spaces)
         self.strategy_names = list(strategies)
@@ -84,11 +84,11 @@ class Memory:
         if contexts:
             self.contexts = dict(contexts)
             self.frames = dict(frames or {})
-            self.model_context = tuple(contexts if model_context is None else model_context)
+            self.model_context = {k: tuple((model_context or {}).get(k, contexts)) for k in spaces}
             self.context_weight = float(context_weight)
             self.context = {k: np.full((cap, c.dim), np.nan) for k, c in contexts.items()}
-            dc = sum(contexts[k].dim for k in self.model_context)
-            self.joint_index = {k: NNIndex(s.dim + dc) for k, s in spaces.items()}
+            self.joint_index = {k: NNIndex(s.dim + sum(contexts[c].dim for c in self.model_context[k]))
+                                for k, s in spaces.items()}
 
     def __len__(self) -> int:
         return self.n
@@ -165,14 +165,14 @@ class Memory:
             raise ValueError("an environment with context spaces: every episode records its context")
         for k in self.contexts:
             self.context[k][i] = context[k]
-        v = self._context_point(context)
         for k in self.spaces:
             if self.changed[k][i]:
-                self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context), v]), i)
+                self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context),
+                                                        self._context_point(k, context)]), i)
 
-    def _context_point(self, context: dict[str, np.ndarray]) -> np.ndarray:
-        """``w_c v(s) / sqrt(dim v)``: the context part of a contextual index's point (NaN read as 0)."""
-        parts = [self.contexts[k].normalise(np.asarray(context[k], float)) for k in self.model_context]
+    def _context_point(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
+        """``w_c v_T(s) / sqrt(dim v_T)``: the context part of ``space``'s contextual index's point (NaN read as 0)."""
+        parts = [self.contexts[k].normalise(np.asarray(context[k], float)) for k in self.model_context[space]]
         v = np.concatenate(parts) if parts else np.empty(0)
         return np.nan_to_num(v) * (self.context_weight / np.sqrt(max(1, v.size)))
 
@@ -191,7 +191,7 @@ class Memory:
         frame = self.frames.get(space)
         if frame is not None:
             shift = self.spaces[space].normalise(np.asarray(context[frame], float))
-        v = self._context_point(context)
+        v = self._context_point(space, context)
         return np.concatenate([goals_u - shift, np.broadcast_to(v, (len(goals_u), v.size))], axis=1)
 
     def _index_credit(self, space: str, u: np.ndarray, i: int, procedure: Procedure) -> None:

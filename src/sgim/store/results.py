@@ -146,8 +146,10 @@ def metrics(run: RunInfo):
     return read_parquet(run.path / "metrics.parquet", columns=["episode", "space", "error"])
 
 
-def records(runs: list[RunInfo], curves: bool = False) -> list[dict]:
-    """One record per run and space at its final evaluation (every evaluation with ``curves``)."""
+def records(runs: list[RunInfo], curves: bool = False, success: dict[str, float] | None = None) -> list[dict]:
+    """One record per run and space at its final evaluation (every evaluation with ``curves``); with
+    ``success`` {space: raw threshold}, each record of those spaces has ``success``: the share of its test
+    goals reached within the threshold (goal_distances.parquet; None for a run without that file)."""
     out = []
     for run in runs:
         table = metrics(run)
@@ -155,9 +157,31 @@ def records(runs: list[RunInfo], curves: bool = False) -> list[dict]:
         keep = np.ones(len(episode), bool) if curves else episode == episode.max()
         spaces = table.column("space").to_pylist()
         errors = np.asarray(table.column("error"))
+        shares = _success(run, success) if success else {}
         for i in np.flatnonzero(keep):
-            out.append({"env": run.env, "algorithm": run.algorithm, "variant": run.variant, "seed": run.seed,
-                        "space": spaces[i], "episode": int(episode[i]), "error": _finite(errors[i]), "run": run.rel})
+            rec = {"env": run.env, "algorithm": run.algorithm, "variant": run.variant, "seed": run.seed,
+                   "space": spaces[i], "episode": int(episode[i]), "error": _finite(errors[i]), "run": run.rel}
+            if success and spaces[i] in success:
+                share = shares.get((int(episode[i]), spaces[i]))
+                rec["success"] = None if share is None else _finite(share)
+            out.append(rec)
+    return out
+
+
+def _success(run: RunInfo, thresholds: dict[str, float]) -> dict[tuple, float]:
+    """{(episode, space): share of the test goals within the space's raw threshold} of one run."""
+    path = run.path / "goal_distances.parquet"
+    if not path.is_file():
+        return {}
+    table = read_parquet(path, columns=["episode", "space", "error_raw"])
+    episode = np.asarray(table.column("episode"))
+    space = np.asarray(table.column("space").to_pylist(), dtype=object)
+    raw = np.asarray(table.column("error_raw"), float)
+    out = {}
+    for k, t in thresholds.items():
+        for e in np.unique(episode[space == k]):
+            rows = (episode == e) & (space == k)
+            out[(int(e), k)] = float((raw[rows] <= t).mean())
     return out
 
 
@@ -172,9 +196,10 @@ def sem(values) -> float:
     return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
 
 
-def aggregate(runs: list[RunInfo]) -> list[dict]:
-    """Per (env, algorithm, variant, episodes) and space: seeds, mean and sem of the final error, episodes/s."""
-    finals = records(runs)
+def aggregate(runs: list[RunInfo], success: dict[str, float] | None = None) -> list[dict]:
+    """Per (env, algorithm, variant, episodes) and space: seeds, mean and sem of the final error, episodes/s; with
+    ``success`` (see :func:`records`), the mean success share of those spaces over the seeds that have one."""
+    finals = records(runs, success=success)
     groups: dict[tuple, list[RunInfo]] = {}
     for run in runs:
         groups.setdefault(run.group, []).append(run)
@@ -188,6 +213,9 @@ def aggregate(runs: list[RunInfo]) -> list[dict]:
             rows.append({"env": key[0], "algorithm": key[1], "variant": key[2], "episodes": key[3], "space": space,
                          "seeds": len(errors), "mean": float(np.mean(errors)), "sem": sem(errors),
                          "episodes_per_s": float(np.mean(speeds)) if speeds else float("nan")})
+            if success:
+                shares = [r["success"] for r in mine if r["space"] == space and r.get("success") is not None]
+                rows[-1]["success"] = float(np.mean(shares)) if shares else float("nan")
     return rows
 
 
@@ -197,5 +225,9 @@ def format_table(rows: list[dict]) -> str:
     body = [[r["env"], r["algorithm"], r["variant"] or "-", str(r["episodes"]), r["space"], str(r["seeds"]),
              f"{r['mean']:.4f} +- " + ("-" if math.isnan(r["sem"]) else f"{r['sem']:.4f}"),
              "-" if math.isnan(r["episodes_per_s"]) else f"{r['episodes_per_s']:.1f}"] for r in rows]
+    if any("success" in r for r in rows):
+        head.append("success share")
+        for line, r in zip(body, rows):
+            line.append("-" if math.isnan(r.get("success", math.nan)) else f"{r['success']:.2f}")
     widths = [max(len(x) for x in col) for col in zip(head, *body)]
     return "\n".join("  ".join(x.ljust(w) for x, w in zip(line, widths)).rstrip() for line in [head, *body])
