@@ -40,7 +40,8 @@ def test_the_world_is_pinned_or_randomised_with_its_start_as_context():
     assert len(starts) == 1 and pinned.context_spaces == {}
     free = make_env("gym-reacher", world_seed=None, bounds="auto", bounds_episodes=20)
     contexts = [free.reset()["start"] for _ in range(3)]
-    assert set(free.context_spaces) == {"start"} and contexts[0].shape == (free.context_spaces["start"].dim,)
+    assert set(free.context_spaces) == {"start", "fingertip_start"} and contexts[0].shape == (free.context_spaces["start"].dim,)
+    assert free.context_frames == {"fingertip": "fingertip_start"}                # the fingertip relative to its start
     assert not np.array_equal(contexts[0], contexts[1])                   # the target moves from reset to reset
     free.reset(seed=4)
     a = free.reset()
@@ -91,7 +92,7 @@ def test_set_values_of_any_toml_type_reach_the_adapter():
     from sgim.algorithms import make_env_from
 
     env = make_env_from("gymnasium", config)
-    assert list(env.outcome_spaces) == ["tip", "speed"] and set(env.context_spaces) == {"start"}
+    assert list(env.outcome_spaces) == ["tip", "speed"] and set(env.context_spaces) == {"start", "tip_start", "speed_start"}
 
 
 def test_im_pb_learns_on_the_pusher_and_a_checkpoint_resumes_identically(tmp_path):

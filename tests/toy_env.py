@@ -143,3 +143,26 @@ class Chain(Environment):
 
 def _b(a):
     return 0.5 - 0.45 * np.cos(2 * np.pi * a)
+
+
+class Slide(Chain):
+    """Chain whose context also holds where a starts (``a_start``); with ``frame``, a is observed relative to it
+    (``context_frames``), and what a primitive does to it depends on no context (S_T empty)."""
+
+    name = "toy-slide"
+    description = "toy: Chain with a's start as context"
+
+    def __init__(self, frame: bool = True):
+        self.frame = frame
+        super().__init__()
+        self.context_spaces = {**self.context_spaces, "a_start": OutcomeSpace([0.0, 0.0], [1.0, 1.0], name="a_start")}
+        if frame:
+            self.context_frames = {"a": "a_start"}
+            self.model_context = {"a": ()}
+
+    def parameters(self):
+        return {"frame": self.frame}
+
+    def reset(self, seed=None):
+        context = super().reset(seed)
+        return {**context, "a_start": self.a.copy()}
