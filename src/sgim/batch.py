@@ -17,6 +17,9 @@ set (CHIME) runs one episode at a time: its models learn from each primitive as
 it runs and its closed-loop plans from what they learned, so the learner
 refuses ``learner.batch > 1`` for it.
 
+In an environment with context spaces lines 2 and 3 run episode by episode (each reset gives the context the
+attempt is proposed in, and a persistent world's depends on the episodes before), learning still by batch.
+
 The trade-off: within a batch, goal choice, the inverse model and the progress
 measure do not see the batch's own episodes.  Batches are aligned on the episode count, so how a run
 is cut (evaluation points, checkpoints, a resume) does not change its episodes;
