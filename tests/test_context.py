@@ -105,3 +105,23 @@ def test_goal_files_keep_their_start_seeds(tmp_path):
     from sgim.config import ConfigError
     with pytest.raises(ConfigError, match="a:seed"):
         read(tmp_path / "bad.npz", env)
+
+
+def test_a_run_folder_keeps_each_goal_distance_and_the_cli_reports_the_success_share(tmp_path):
+    from typer.testing import CliRunner
+
+    from sgim.cli import app
+    from sgim.experiments.run import run_experiment
+    from sgim.store.results import read_parquet
+
+    goals = _goals_from_their_starts(Slide(), n=10)
+    out = tmp_path / "runs" / "slide"
+    result = run_experiment(Slide(), "sagg-riac", 30, out, seed=0, eval_every=15, test_goals=goals)
+    table = read_parquet(out / "goal_distances.parquet")
+    assert table.num_rows == 3 * 10 and set(table.column("seed").to_pylist()) == set(goals.seeds["a"].tolist())
+    assert result.summary["test_goals"]["start_seeds"] == ["a"]
+    share = success_share(table, {"a": 0.05})["a"]
+    shown = CliRunner().invoke(app, ["results", str(tmp_path / "runs"), "--success", "a=0.05"])
+    assert shown.exit_code == 0 and f"{share:.2f}" in shown.stdout.splitlines()[-1]
+    bad = CliRunner().invoke(app, ["results", str(tmp_path / "runs"), "--success", "a=far"])
+    assert bad.exit_code == 2 and "--success must be SPACE=THRESHOLD" in bad.stderr
