@@ -15,8 +15,8 @@ benchmarks/runs/context/<tag>/<part>/<name>/seed-<s>.json (delete to start over)
   (``env.world_seed=none``, ``env.bounds="auto"``: the bounds of a randomised world), each on its own test
   goals (random exploration; the randomised world's from each goal's own start seed); raw object error (m),
   the share within 5 cm and within 1 cm, and the error of doing nothing (each goal from its start).
-* ``speed``: training CPU time per episode on Setup1 (arm-pen-joysticks), SAGG-RIAC and IM-PB, 3 repeats of
-  2,000 episodes, seed 0.
+* ``speed``: training CPU time per episode on Setup1 (arm-pen-joysticks) and mobile-push, SAGG-RIAC and IM-PB,
+  3 repeats of 2,000 episodes, seed 0 (run "before" and "after" side by side, so that both see the same load).
 
 The report compares "after" with "before" (one-sided Mann-Whitney U: after lower) where both exist.
 """
@@ -93,10 +93,10 @@ def job_pusher(args) -> dict:
 
 
 def job_speed(args) -> dict:
-    algo, repeat, episodes = args
+    algo, repeat, episodes, env = args
     from sgim import make_learner
 
-    learner = make_learner(algo, "arm-pen-joysticks", seed=0)
+    learner = make_learner(algo, env, seed=0)
     load = os.getloadavg()[0]
     c0 = time.process_time()
     learner.run(episodes)
@@ -114,7 +114,10 @@ def run(tag: str, jobs: int, parts: list[str]) -> None:
     if "pusher" in parts:
         todo += [(job_pusher, (n, o, s, 5000), f"pusher/{n}/seed-{s}") for n, o in PUSHER for s in range(3)]
     if "speed" in parts:
-        todo += [(job_speed, (a, r, 2000), f"speed/{a}/repeat-{r}") for r in range(3) for a in ("sagg-riac", "im-pb")]
+        todo += [(job_speed, (a, r, 2000, "arm-pen-joysticks"), f"speed/{a}/repeat-{r}") for r in range(3)
+                 for a in ("sagg-riac", "im-pb")]
+        todo += [(job_speed, (a, r, 2000, "mobile-push"), f"speed-mobile/{a}/repeat-{r}") for r in range(3)
+                 for a in ("sagg-riac", "im-pb")]
     todo = [(f, a, ROOT / tag / f"{p}.json") for f, a, p in todo if not (ROOT / tag / f"{p}.json").exists()]
     print(f"{len(todo)} runs to do with sgim from {sgim.__file__}", flush=True)
     with ProcessPoolExecutor(jobs) as pool:
@@ -139,6 +142,19 @@ def load(tag: str, part: str) -> dict[str, list[dict]]:
 def ms(x) -> str:
     x = np.asarray(x, float)
     return f"{x.mean():.4f} +- {x.std(ddof=1) / np.sqrt(len(x)):.4f}" if len(x) > 1 else f"{x.mean():.4f}"
+
+
+def _speed_rows(part: str, env: str) -> list[str]:
+    sa, sb = load("after", part), load("before", part)
+    lines = []
+    for name in sa:
+        ca = [r["cpu_ms_per_episode"] for r in sa[name]]
+        cb = [r["cpu_ms_per_episode"] for r in sb.get(name, [])]
+        loads = [x for r in sa[name] for x in r["load"]]
+        lines.append(f"| {env} | {name} | {np.mean(cb):.3f} (min {min(cb):.3f}) | {np.mean(ca):.3f} (min {min(ca):.3f}) | "
+                     f"{np.mean(ca) / np.mean(cb):.2f} | {min(loads):.1f}-{max(loads):.1f} |" if cb else
+                     f"| {env} | {name} | - | {np.mean(ca):.3f} | - | |")
+    return lines
 
 
 def report(command: str) -> None:
@@ -174,16 +190,10 @@ def report(command: str) -> None:
         ca = [r["cpu_ms_per_episode"] for r in after[name]]
         cb = [r["cpu_ms_per_episode"] for r in before.get(name, [])]
         loads = [x for r in after[name] for x in r["load"]]
-        lines.append(f"| mobile-push | {name} | {np.mean(cb):.3f} | {np.mean(ca):.3f} | {np.mean(ca) / np.mean(cb):.2f} | "
+        lines.append(f"| mobile-push (3,000-episode runs above) | {name} | {np.mean(cb):.3f} | {np.mean(ca):.3f} | {np.mean(ca) / np.mean(cb):.2f} | "
                      f"{min(loads):.1f}-{max(loads):.1f} |" if cb else f"| mobile-push | {name} | - | {np.mean(ca):.3f} | - | |")
-    sa, sb = load("after", "speed"), load("before", "speed")
-    for name in sa:
-        ca = [r["cpu_ms_per_episode"] for r in sa[name]]
-        cb = [r["cpu_ms_per_episode"] for r in sb.get(name, [])]
-        loads = [x for r in sa[name] for x in r["load"]]
-        lines.append(f"| arm-pen-joysticks | {name} | {np.mean(cb):.3f} (min {min(cb):.3f}) | {np.mean(ca):.3f} (min {min(ca):.3f}) | "
-                     f"{np.mean(ca) / np.mean(cb):.2f} | {min(loads):.1f}-{max(loads):.1f} |" if cb else
-                     f"| arm-pen-joysticks | {name} | - | {np.mean(ca):.3f} | - | |")
+    for part, env in (("speed", "arm-pen-joysticks"), ("speed-mobile", "mobile-push (side by side)")):
+        lines += _speed_rows(part, env)
     pa = load("after", "pusher")
     if pa:
         lines += ["", "## gym-pusher, IM-PB: pinned against randomised object start (3 seeds, 5,000 episodes)", "",

@@ -34,8 +34,9 @@ World (``world_seed``)
     An integer pins it: every ``reset`` is ``gymnasium reset(seed=world_seed)``.  ``None``
     randomises it from the run's generator at every reset; the context is then the observation
     at reset, ``start``, and each outcome's value at reset, ``<k>_start``: every outcome is
-    observed relative to it (``context_frames``), and the static inverse models compare
-    contexts on the ``<k>_start`` spaces (``model_context``; CHIME reads every one).
+    observed relative to it (``context_frames``), and the static inverse model of k compares
+    contexts on ``<k>_start`` alone (``model_context``: what the wrapper knows to matter, where
+    the thing started; CHIME reads every context space).
 
 State
     ``get_state`` holds the generator and MuJoCo's whole integration state
@@ -143,7 +144,7 @@ class GymnasiumEnv(Environment):
                 lo, hi = measured.get(f"{k}_start", measured[k])
                 self.context_spaces[f"{k}_start"] = OutcomeSpace(lo, hi, name=f"{k}_start", description=f"{k} at reset")
             self.context_frames = {k: f"{k}_start" for k in self._readers}
-            self.model_context = {k: tuple(f"{j}_start" for j in self._readers) for k in self._readers}
+            self.model_context = {k: (f"{k}_start",) for k in self._readers}
         self.reset(seed=0)
 
     # ----------------------------------------------------------------- set-up
