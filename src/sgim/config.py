@@ -97,7 +97,7 @@ PARAMETERS: dict[str, Param] = {
     "explore.neighbours": _p(8, "k: nearest reached outcomes compared with the length penalty when choosing a means", _between(1, 1000)),
     "explore.random_rate": _p(0.1, "probability that action exploration tries a random compound action instead of the perturbed best one", _unit()),
     "explore.max_primitives": _p(1, "longest compound action (number of primitives) the learner builds (the memory holds this many per episode)", _between(1, 100)),
-    "context.weight": _p(1.0, "w in the contextual inverse model's joint distance sqrt(d_outcome^2 + (w d_context)^2), d_context the RMS per coordinate of the normalised context difference (0: the context is ignored, only outcomes in the environment's relative frames)", _between(0.0, 100.0)),
+    "context.weight": _p(1.0, "w in the contextual inverse model's joint distance sqrt(d_outcome^2 + (w d_context)^2), d_context the RMS per coordinate of the normalised difference of the task's context S_T (env.model_context) (0: the context is ignored, only outcomes in the environment's relative frames count)", _between(0.0, 100.0)),
     "procedure.length": _p(2, "number of subgoals of a procedure (IM-PB, SGIM-PB)", _between(2, 100)),
     "procedure.noise": _p(0.05, "sigma of the Gaussian noise on a known procedure's subgoals (normalised units)", _at_least(0.0)),
     "interest.split_threshold": _p(50, "a region holding more points (goals and reached outcomes) than this splits in two", _at_least(2)),

@@ -257,7 +257,10 @@ class Memory:
         """Record m episodes at once (a batch, ``learner.batch``): what m calls of :meth:`add` record, with
         the columns written by slices, each NN index fed as by m adds.  ``outcomes`` / ``changed`` are columns
         ({space: (m, dim)}, {space: (m,)}); ``goal`` and ``procedure`` are lists with None where absent.
-        Returns the episodes' ids."""
+        Returns the episodes' ids.  A memory with context spaces records one episode at a time (:meth:`add`, with
+        its context)."""
+        if self.contexts:
+            raise ValueError("a memory with context spaces records each episode with its context: use add(context=)")
         m = len(actions)
         lengths = [len(a) for a in actions]
         if max(lengths, default=0) > self.max_primitives:
