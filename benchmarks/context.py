@@ -220,8 +220,10 @@ def main() -> None:
     parser.add_argument("--report", action="store_true")
     a = parser.parse_args()
     if a.report:
-        report("python benchmarks/context.py --jobs 2; PYTHONPATH=main/src python benchmarks/context.py --tag before "
-               "--parts mobile,speed --jobs 2; python benchmarks/context.py --report")
+        report("PYTHONPATH=<main>/src python benchmarks/context.py --tag before --parts mobile --jobs 1; "
+               "python benchmarks/context.py --parts mobile --jobs 1; python benchmarks/context.py --parts pusher --jobs 2; "
+               "python benchmarks/context.py --parts speed --jobs 1 and, at the same time, PYTHONPATH=<main>/src "
+               "python benchmarks/context.py --tag before --parts speed --jobs 1; python benchmarks/context.py --report")
     else:
         run(a.tag, a.jobs, a.parts.split(","))
 
