@@ -135,6 +135,15 @@ def spaces(env: Environment, episodes: int, seed: int) -> None:
     for name, space in {**env.outcome_spaces, **env.context_spaces}.items():
         if not isinstance(space, OutcomeSpace) or space.name != name:
             _fail(spaces, f"space {name!r} is misnamed", "the dict key must be the OutcomeSpace's name")
+    for name, frame in env.context_frames.items():
+        if name not in env.outcome_spaces or frame not in env.context_spaces \
+                or env.context_spaces[frame].dim != env.outcome_spaces[name].dim:
+            _fail(spaces, f"context_frames maps {name!r} to {frame!r}",
+                  "context_frames maps an outcome space to a context space of the same dimension")
+    for name, used in env.model_context.items():
+        if name not in env.outcome_spaces or not set(used) <= set(env.context_spaces):
+            _fail(spaces, f"model_context maps {name!r} to {list(used)}",
+                  "model_context maps an outcome space to context spaces")
     params = env.parameters()
     rebuilt = type(env)(**params).parameters()
     if not _same(params, rebuilt):
