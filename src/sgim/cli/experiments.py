@@ -57,14 +57,18 @@ def run(
                                 test_goals=goals)
     if INTERRUPTS.requested:        # interrupted during the last evaluation or the final writes
         raise KeyboardInterrupt
+    _say_result(result, f"{algo} on {env}, seed {seed}", episodes, thresholds)
+
+
+def _say_result(result, what: str, episodes: int, thresholds: dict[str, float]) -> None:
+    """What a finished ``sgim run`` prints: its time, final test errors, success shares and where its files are."""
     s = result.summary
     if result.status == "already finished":
         typer.echo(f"{result.out} is already finished ({s['episodes']} episodes); nothing to do")
         return
     if result.resumed_from is not None:
         typer.echo(f"resumed from the checkpoint of episode {result.resumed_from}")
-    typer.echo(f"{algo} on {env}, seed {seed}: {episodes} episodes in {s['wall_time_s']:.1f} s "
-               f"({s['episodes_per_s']} episodes/s in training)")
+    typer.echo(f"{what}: {episodes} episodes in {s['wall_time_s']:.1f} s ({s['episodes_per_s']} episodes/s in training)")
     typer.echo("final test error: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
                                                 for k, v in s["final_error"].items()))
     if thresholds:

@@ -27,12 +27,10 @@
     OUT/chime_hierarchy.png  CHIME: the discovered hierarchy of models (summary.json: discovered_models,
     OUT/chime_timeline.png   active_models); their competence and events over the run
 
-An existing non-empty OUT is never overwritten.  With ``resume=True`` a run
-folder continues from its newest good checkpoint (a corrupted one is reported
-and the previous one used), a finished one is left as it is, and an absent
-or empty OUT starts a new run.  A resumed run writes exactly the files of
-the same run uninterrupted (summary.json apart from its timings).  Every file
-is written atomically.
+An existing non-empty OUT is never overwritten.  With ``resume=True`` a run folder continues from its newest
+good checkpoint (a corrupted one is reported and the previous one used), a finished one is left as it is, and
+an absent or empty OUT starts a new run.  A resumed run writes exactly the files of the same run
+uninterrupted (summary.json apart from its timings).  Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -276,11 +274,9 @@ def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resum
 def spaces_record(env: Environment) -> dict:
     """Every outcome and context space's bounds and meaning (spaces.json: what normalised the run's errors,
     e.g. bounds an environment measured)."""
-    def one(s):
-        return {"low": s.low.tolist(), "high": s.high.tolist(), "description": s.description}
-
-    return {"outcome_spaces": {k: one(s) for k, s in env.outcome_spaces.items()},
-            "context_spaces": {k: one(s) for k, s in env.context_spaces.items()}}
+    return {f"{kind}_spaces": {k: {"low": s.low.tolist(), "high": s.high.tolist(), "description": s.description}
+                               for k, s in spaces.items()}
+            for kind, spaces in (("outcome", env.outcome_spaces), ("context", env.context_spaces))}
 
 
 def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify,

@@ -16,13 +16,13 @@ Context (the task's S_T, paper section 3)
     In an environment with context spaces every episode records the context s
     observed at its reset (one column per context space), and each outcome space
     has a third index, the contextual inverse model L_T(s, w): over the points
-    ``[u(w) - u(w_0), w_c * v_T(s) / sqrt(dim v_T)]``, where u normalises the outcome
-    space, ``u(w_0)`` is the outcome's value at reset when the environment observes
-    it relative to the start (``context_frames``; 0 otherwise), v_T(s) the normalised
-    context of the task, S_T (the environment's ``model_context`` of the space, every
-    context space by default) and ``w_c`` the weight ``context.weight``.  A query for
-    goal u_g in context s asks for ``[u_g - u(s_0), w_c v_T(s) / sqrt(dim v_T)]``: the episodes whose displacement is near the
-    goal's and whose context is near, at the joint distance
+    ``[u(w) - u(w_0), w_c * v_T(s) / sqrt(dim v_T)]``, where u normalises the outcome space,
+    ``u(w_0)`` is the outcome's value at reset when the environment observes it relative
+    to the start (``context_frames``; 0 otherwise), v_T(s) the normalised context of the
+    task, S_T (the environment's ``model_context`` of the space, every context space by
+    default) and ``w_c`` the weight ``context.weight``.  A query for goal u_g in context s
+    asks for ``[u_g - u(w_0), w_c v_T(s) / sqrt(dim v_T)]``: the episodes whose displacement
+    is near the goal's and whose context is near, at the joint distance
     ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  Without
     context spaces nothing of this exists and every query is the one above.
 """
@@ -32,20 +32,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..competence import length_cost
-from ..spaces import Procedure
-from ..spaces import OutcomeSpace
+from ..spaces import OutcomeSpace, Procedure
+from .context import ContextPoints
 from .index import NNIndex
 
 
-class Memory:
+class Memory(ContextPoints):
     """Preallocated, growing columns of episodes with one NN index per outcome space."""
-
-    contexts: dict[str, OutcomeSpace] = {}   # class defaults: a checkpoint of a context-free memory has none
-    frames: dict[str, str] = {}
-    model_context: dict[str, tuple[str, ...]] = {}
-    context_weight: float = 0.0
-    context: dict[str, np.ndarray] = {}
-    joint_index: dict[str, NNIndex] = {}
 
     def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
                  strategies: list[str], capacity: int = 1024, procedure_length: int = 2,
@@ -157,42 +150,6 @@ class Memory:
             self._record_context(i, context)
         self.n += 1
         return i
-
-    # ------------------------------------------------------------------ context
-    def _record_context(self, i: int, context: dict[str, np.ndarray] | None) -> None:
-        """Write episode ``i``'s context and put its changed outcomes in the contextual indexes."""
-        if context is None:
-            raise ValueError("an environment with context spaces: every episode records its context")
-        for k in self.contexts:
-            self.context[k][i] = context[k]
-        for k in self.spaces:
-            if self.changed[k][i]:
-                self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context),
-                                                        self._context_point(k, context)]), i)
-
-    def _context_point(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
-        """``w_c v_T(s) / sqrt(dim v_T)``: the context part of ``space``'s contextual index's point (NaN read as 0)."""
-        parts = [self.contexts[k].normalise(np.asarray(context[k], float)) for k in self.model_context[space]]
-        v = np.concatenate(parts) if parts else np.empty(0)
-        return np.nan_to_num(v) * (self.context_weight / np.sqrt(max(1, v.size)))
-
-    def _displacement(self, space: str, outcome: np.ndarray, context: dict[str, np.ndarray]) -> np.ndarray:
-        """``u(w) - u(w_0)`` in ``space``'s frame at ``context`` (``u(w)`` without a frame)."""
-        u = self.spaces[space].normalise(np.asarray(outcome, float))
-        frame = self.frames.get(space)
-        if frame is None:
-            return u
-        return u - self.spaces[space].normalise(np.asarray(context[frame], float))
-
-    def relative_goals(self, space: str, goals_u: np.ndarray, context: dict[str, np.ndarray]) -> np.ndarray:
-        """Normalised goals of ``space`` as points of its contextual index at ``context`` (m, dim + dim v)."""
-        goals_u = np.atleast_2d(goals_u)
-        shift = 0.0
-        frame = self.frames.get(space)
-        if frame is not None:
-            shift = self.spaces[space].normalise(np.asarray(context[frame], float))
-        v = self._context_point(space, context)
-        return np.concatenate([goals_u - shift, np.broadcast_to(v, (len(goals_u), v.size))], axis=1)
 
     def _index_credit(self, space: str, u: np.ndarray, i: int, procedure: Procedure) -> None:
         """Put episode ``i`` (outcome ``u`` in ``space``, run through ``procedure``) in the procedure indexes
