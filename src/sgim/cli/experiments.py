@@ -9,7 +9,7 @@ from typing import List, Optional
 import typer
 
 from ..config import parse_overrides
-from .app import INTERRUPTS, app, die
+from .app import INTERRUPTS, app, die, parse_success
 
 
 @app.command()
@@ -26,11 +26,14 @@ def run(
     goals: Optional[Path] = typer.Option(None, help="test goals to score the run on: a .npz of one (n, dim) array "
                                                     "per outcome space (default: the environment's)"),
     quiet: bool = typer.Option(False, help="no progress bar"),
+    success: List[str] = typer.Option([], help="SPACE=THRESHOLD (raw units, repeatable): print the share of test "
+                                               "goals reached within it at the end"),
 ) -> None:
     """Run one experiment and write its folder (config, test goals, checkpoints, episodes, metrics, summary, plots)."""
     from ..experiments.run import run_experiment, validate
 
     overrides = parse_overrides(set_)
+    thresholds = parse_success(success)
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
@@ -54,16 +57,26 @@ def run(
                                 test_goals=goals)
     if INTERRUPTS.requested:        # interrupted during the last evaluation or the final writes
         raise KeyboardInterrupt
+    _say_result(result, f"{algo} on {env}, seed {seed}", episodes, thresholds)
+
+
+def _say_result(result, what: str, episodes: int, thresholds: dict[str, float]) -> None:
+    """What a finished ``sgim run`` prints: its time, final test errors, success shares and where its files are."""
     s = result.summary
     if result.status == "already finished":
         typer.echo(f"{result.out} is already finished ({s['episodes']} episodes); nothing to do")
         return
     if result.resumed_from is not None:
         typer.echo(f"resumed from the checkpoint of episode {result.resumed_from}")
-    typer.echo(f"{algo} on {env}, seed {seed}: {episodes} episodes in {s['wall_time_s']:.1f} s "
-               f"({s['episodes_per_s']} episodes/s in training)")
+    typer.echo(f"{what}: {episodes} episodes in {s['wall_time_s']:.1f} s ({s['episodes_per_s']} episodes/s in training)")
     typer.echo("final test error: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
                                                 for k, v in s["final_error"].items()))
+    if thresholds:
+        from ..store.results import read_parquet
+        from ..store.tables import success_share
+
+        for k, share in success_share(read_parquet(result.out / "goal_distances.parquet"), thresholds).items():
+            typer.echo(f"success within {thresholds[k]:g} of {k}: " + ("-" if share != share else f"{share:.2f}"))
     typer.echo(f"results: {result.out}/  plot: {result.out / 'learning_curves.png'}")
 
 
