@@ -17,7 +17,7 @@ Every change is an event ``{episode, event, inputs, output, context, form,
 competence, model}`` with event in discovered, refined, controllable,
 dropped.
 
-The four hooks of a dynamic task set are ``start``, ``update``,
+The five hooks of a dynamic task set are ``start``, ``update``, ``execute``,
 ``exploit_means`` and ``exploit``.
 """
 
@@ -92,6 +92,13 @@ class ModelSet:
         if n >= first and (n - first) % every == 0:
             self.analysis.analyse(learner, n)
 
+    def execute(self, learner, attempt, context: dict):
+        """Alg. 1 line 3: a closed-loop attempt by its ``run``; any other compound action one primitive at a
+        time, each recorded as a transition of the episode."""
+        if attempt.run is not None:
+            return attempt.run(learner.env, context)
+        return self.run_actions(learner.episode, attempt.actions, learner.env, context)
+
     def exploit_means(self, learner, space: str, goals: np.ndarray):
         """For each raw goal, a closed-loop means planning through the models (no noise, no learning);
         None when no model outputs ``space``."""
@@ -109,8 +116,8 @@ class ModelSet:
         env = learner.env
         out = []
         for means in self.exploit_means(learner, space, goals):
-            if means is None:
-                out.append(None)
+            if means is None or means.run is None:      # nothing known, or a recorded episode (sgim-saht)
+                out.append(None if means is None else means.actions)
                 continue
             copy = env.clone()
             copy.set_state(env.get_state())

@@ -1,0 +1,238 @@
+"""SGIM-SAHT's task set: CHIME's models with procedures and teachers in one learner (the paper's future work).
+
+The tasks emerge as CHIME discovers models (:class:`~sgim.chime.modelset.ModelSet`, which this extends);
+on each one the interest map chooses among CHIME's two strategies, procedure babbling over the discovered
+tasks and each teacher's mimicry and emulation (:mod:`sgim.algorithms`, ``sgim-saht``).
+
+Execution (Alg. 1 line 3, :meth:`UnifiedTasks.execute`): every primitive that any strategy executes is a
+transition of the models' data.
+
+* A closed-loop attempt (a CHIME plan) runs as it is.
+* A procedure (procedure babbling, emulation of a teacher) reaches its subgoals (C_1, w_1) .. (C_L, w_L) in
+  turn, closed loop: subgoal i through the planner from where the robot is, within the
+  ``budget - used - (L - 1 - i)`` primitives the budget leaves it (``explore.max_primitives``); when the
+  planner proposes no step there, the subgoal's recorded means is replayed (its part of the resolution:
+  an episode's compound action, a nested procedure's, or the random primitive tried where nothing was known).
+  A subgoal reached by the planner records no means (code -1): no recorded procedure is credited through it.
+* Any other compound action (mimicry of an action) runs one primitive at a time.
+
+A plan that succeeds becomes a procedure: a plan of outcome-space exploration for w_g in Omega_T that ends
+nearer w_g than any outcome the memory held (d < the nearest distance before the episode), in n >= L
+primitives, with an active model T <- C whose input C is an observable space (the most competent such), is
+recorded as the procedure ((C, c_1), .., (C, c_L)), c_j the value of C after the j-th of L near-equal chunks
+of the plan's primitives.  Procedure babbling then finds it (``d * gamma^n`` among T's procedures of spaces
+(C, .., C)) and perturbs it: the paper's "optimise directly these sequences".
+
+Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost, decided where the test
+starts (a closed-loop means):
+
+* the recorded episode of least ``d * gamma^n`` among the k nearest outcomes of Omega_T (credited to the
+  procedure of its tree that decomposes T, when one does: a procedure as it was executed), only from the
+  state it started from (every observable within ``chime.change_tolerance``): replayed open loop in another
+  world its d is not known.  On Setup3 after 1,000 episodes the chooser without this rule replayed
+  recorded episodes for 53 % of the robot goals (error 0.139, against 0.005 for the plans alone) and 97 % of
+  cylinder 1's (0.543 against 0.390);
+* the plan through the models: cost = the distance its first step is predicted to leave (the distance now
+  when no model proposes a step), or, when larger, the median distance the last ``chime.plan_record`` plans
+  for goals of Omega_T reached (:meth:`UnifiedTasks.plan_record`).  The one-step prediction alone is no
+  plan's cost: a model through a context (drawing <- hand | pen@start) predicts its step as if the context
+  held, and on Setup1 after 2,000 episodes it predicted 0.18-0.55 for drawings the plans left at 2.0.
+
+The means returned carries the choice made in the reset world of a copy of the learner's environment (its
+cost and procedure: the test's shares); where the test starts elsewhere (Setup3) it decides again there.
+
+H merged (:meth:`UnifiedTasks.merged_hierarchy`): ``{task: {space: {"models": m, "procedures": p, "test":
+t}}}``, m = 1 for an edge of the models' H (an active model of the task with ``space`` as input or
+``@start`` context), p = the summed ``P(best decomposition)`` (:meth:`sgim.hierarchy.Hierarchy.table`) of
+the task's procedure pairs of at least ``min_share`` (default 0.5: more likely than not the best) that use
+``space``, t = the summed share of the task's test goals solved by such a pair (the test-phase H,
+:func:`sgim.hierarchy.learned_hierarchy`; pairs of at least ``min_test`` = 0.1, as in ``hierarchy.png``).
+The posterior is dense at first and slow to concentrate: after 3,000 Setup1 episodes every pair of
+``hand``'s four had P ~ 0.25, and after 5,000 no drawing pair held more than 0.25, while (pen, pen) solved
+24 % of the drawing test goals.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..competence import normalised_distance
+from ..procedures import Means, Resolution
+from ..spaces import Procedure
+from .models import ACTIONS
+from .modelset import ModelSet, _Exploit
+from .planning import Actuator, Planner
+
+
+class UnifiedTasks(ModelSet):
+    """CHIME's dynamic task set with closed-loop procedures, kept plans and one exploitation chooser (see the
+    module docstring)."""
+
+    # ------------------------------------------------------------ execution
+    def execute(self, learner, attempt, context: dict):
+        if attempt.procedure is not None and attempt.run is None:
+            return self.run_procedure(learner, attempt, context)
+        if attempt.run is None or "plan" not in attempt.info:
+            return super().execute(learner, attempt, context)
+        task, goal = attempt.info["plan"]
+        first = self.store.n
+        before = learner.memory.index[task].nearest_distance(self.spaces[task].normalise(goal))
+        actions, obs = attempt.run(learner.env, context)
+        if float(normalised_distance(self.spaces[task], goal, obs.outcomes[task])) < before:
+            self.keep_plan(learner, attempt, task, first)
+        return actions, obs
+
+    def run_procedure(self, learner, attempt, context: dict):
+        """The attempt's procedure, each subgoal reached closed loop (see the module docstring)."""
+        procedure = attempt.procedure
+        parts = self._parts(learner, attempt)
+        budget = learner.max_primitives
+        act = self.actuator(learner.env, context, budget, learner.episode)
+        sources = list(attempt.means)
+        L = len(procedure)
+        for i, (name, goal) in enumerate(zip(procedure.spaces, procedure.goals)):
+            allowed = budget - len(act.actions) - (L - 1 - i)
+            if allowed < 1:
+                break
+            used = len(act.actions)
+            if name in self.spaces and self.models_of(name):
+                act.budget = used + allowed
+                Planner(self).reach(act, name, np.asarray(goal, dtype=float))
+                act.budget = budget
+            if len(act.actions) > used:
+                sources[i] = None
+            else:
+                for a in parts[i][:allowed]:
+                    act.act(a)
+        attempt.means = tuple(sources)
+        return act.result()
+
+    def _parts(self, learner, attempt) -> list[np.ndarray]:
+        """The recorded means of each subgoal: the attempt's compound action cut by its resolution."""
+        lengths = []
+        for source in attempt.means:
+            if isinstance(source, Resolution):
+                lengths.append(len(source.actions))
+            elif source is None:
+                lengths.append(1)               # the random primitive of a subgoal with no known means
+            else:
+                lengths.append(int(learner.memory.n_primitives[int(source)]))
+        if sum(lengths) != len(attempt.actions):
+            raise ValueError(f"a procedure's compound action of {len(attempt.actions)} primitives does not match "
+                             f"its resolution ({lengths})")
+        return np.split(attempt.actions, np.cumsum(lengths)[:-1])
+
+    def keep_plan(self, learner, attempt, task: str, first: int) -> None:
+        """Record the successful plan of ``attempt`` (its transitions from row ``first``) as a procedure."""
+        rows = np.arange(first, self.store.n)
+        L = learner.memory.procedure_length
+        inputs = [m for m in self.models_of(task) if m.spec.input != ACTIONS]
+        if len(rows) < L or not inputs:
+            return
+        space = max(inputs, key=lambda m: m.competence).spec.input
+        ends = [chunk[-1] for chunk in np.array_split(rows, L)]
+        goals = tuple(np.array(self.store.after[space][r], dtype=float) for r in ends)
+        if not all(np.all(np.isfinite(g)) for g in goals):
+            return
+        attempt.procedure = Procedure((space,) * L, goals)
+        attempt.means = (None,) * L
+
+    # ------------------------------------------------------------ exploitation
+    def exploit_means(self, learner, space: str, goals: np.ndarray):
+        goals = np.atleast_2d(np.asarray(goals, dtype=float))
+        sp = learner.env.outcome_spaces[space]
+        recorded = learner.resolver.best_actions(space, sp.normalise(goals), learner.max_primitives)
+        if not self.models_of(space):
+            return recorded
+        floor = self.plan_record(learner, space)
+        env = learner.env.clone()
+        env.set_state(learner.env.get_state())
+        context = env.reset()
+        p = env.action_space.dim
+        out = []
+        for g, known in zip(goals, recorded):
+            choose = _Choose(self, space, g, known, floor)
+            if choose.replays(env, context):
+                out.append(Means(known.actions, known.cost, known.procedure, run=choose, source=known.source))
+            else:
+                out.append(Means(np.zeros((0, p)), choose.plan_cost(env, context), run=choose))
+        return out
+
+    def same_start(self, episode: int, state: dict) -> bool:
+        """Whether every observable of ``state`` is where it was at the start of ``episode`` (within
+        ``change_tolerance`` of its range; no value is equal to no value)."""
+        store = self.store
+        row = int(np.searchsorted(store.episode[: store.n], int(episode)))   # episodes are recorded in order
+        if row >= store.n or store.episode[row] != int(episode):
+            return False
+        for k, sp in self.spaces.items():
+            was = np.asarray(store.before[k][row], dtype=float)
+            now = np.asarray(state[k], dtype=float)
+            if not np.array_equal(np.isnan(was), np.isnan(now)):
+                return False
+            ok = ~np.isnan(was)
+            if np.any(np.abs(was[ok] - now[ok]) / sp.range[ok] > self.params.change_tolerance):
+                return False
+        return True
+
+    def plan_record(self, learner, space: str) -> float:
+        """The median distance d = -kappa ln comp(w_g) that the last ``plan_record`` plans (outcome-space
+        exploration) for goals of ``space`` reached; 0 before any."""
+        m = learner.memory
+        if "outcome_space_exploration" not in m.strategy_names:
+            return 0.0
+        n = m.n
+        mine = np.flatnonzero((m.strategy[:n] == m.strategy_names.index("outcome_space_exploration"))
+                              & (m.task[:n] == m.names.index(space)))[-self.params.plan_record:]
+        if mine.size == 0:
+            return 0.0
+        return float(np.median(-learner.scale * np.log(np.maximum(m.competence[mine], 1e-300))))
+
+    # ------------------------------------------------------------ H
+    def merged_hierarchy(self, learner, test_pairs: dict | None = None, min_share: float = 0.5,
+                         min_test: float = 0.1) -> dict[str, dict[str, dict[str, float]]]:
+        """H of the models and of the procedures in one graph (see the module docstring)."""
+        out: dict[str, dict[str, dict[str, float]]] = {}
+
+        def entry(task: str, used: str) -> dict[str, float]:
+            return out.setdefault(task, {}).setdefault(used, {"models": 0.0, "procedures": 0.0, "test": 0.0})
+
+        for task, used in sorted(self.edges()):
+            entry(task, used)["models"] = 1.0
+        # with two tasks each has one candidate pair, P(best) = 1 whatever it did: it says nothing
+        learned = learner.hierarchy.table(learner.tasks) if len(learner.tasks) > 2 else {}
+        for key, table, least in (("procedures", learned, min_share),
+                                  ("test", test_pairs or {}, min_test)):
+            for task, pairs in table.items():
+                for pair, share in pairs.items():
+                    if share < least:
+                        continue
+                    for used in dict.fromkeys(pair.split(",")):
+                        if used != task:
+                            e = entry(task, used)
+                            e[key] = round(e[key] + float(share), 4)
+        return out
+
+
+class _Choose:
+    """The exploitation chooser of one goal, decided in the world where the test starts: replay the recorded
+    episode ``known`` (cost d * gamma^n) when it started from this very state and costs no more than the
+    plan, else plan through the models (cost: the larger of the predicted first step and ``floor``)."""
+
+    def __init__(self, models: UnifiedTasks, space: str, goal: np.ndarray, known: Means | None, floor: float) -> None:
+        self.models, self.space, self.goal, self.known, self.floor = models, space, goal, known, float(floor)
+
+    def plan_cost(self, env, context: dict) -> float:
+        act = Actuator(env, context, self.models.params.max_plan_length)
+        d_now = float(normalised_distance(self.models.spaces[self.space], self.goal, act.state[self.space]))
+        prop = Planner(self.models).best_proposal(self.space, act, self.goal)
+        return max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
+
+    def replays(self, env, context: dict) -> bool:
+        return (self.known is not None and self.models.same_start(self.known.source, env.observe().outcomes)
+                and self.known.cost <= self.plan_cost(env, context))
+
+    def __call__(self, env, context: dict):
+        if self.replays(env, context):
+            return self.known.actions, env.execute(self.known.actions)
+        return _Exploit(self.models, self.space, self.goal)(env, context)
