@@ -39,3 +39,8 @@ def teacher_share(memory) -> dict[str, dict[str, float]]:
             shares[label] = shares.get(label, 0.0) + float(count) / total
         out[name] = dict(sorted(shares.items(), key=lambda kv: (kv[0] == "none", kv[0])))
     return out
+
+
+def uses_procedures(memory) -> bool:
+    """Whether any episode of the run was executed through a procedure."""
+    return bool((memory.procedure_spaces[: memory.n, 0] >= 0).any())

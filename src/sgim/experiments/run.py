@@ -49,7 +49,8 @@ from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
 from ..config import ConfigError, integer, to_toml
 from ..envs import Environment, env_class, env_reference
 from ..evaluation import evaluate, test_goals as goal_sets
-from ..statistics import strategy_share, teacher_share
+from ..report.plots import run_figures
+from ..statistics import strategy_share, teacher_share, uses_procedures
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
 from ..store.results import is_finished, read_parquet
@@ -333,7 +334,7 @@ def _write_results(out: Path, learner: Learner, state: RunState, run_table: dict
     write_parquet(out / "metrics.parquet", metrics)
     write_parquet(out / "goal_distances.parquet", goal_distances_table(getattr(state, "goal_rows", [])))
     summary = _summary(learner, state, run_table, goals)
-    _figures(out, learner, summary, metrics, run_table)
+    run_figures(out, learner, summary, metrics, run_table)
     write_json(out / "summary.json", summary)
     return RunResult(out, summary, metrics)
 
@@ -363,7 +364,7 @@ def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) ->
     if memory.teacher_names:
         summary["teacher_share"] = teacher_share(memory)
         summary["demonstrations_requested"] = int((memory.teacher[: memory.n] >= 0).sum())
-    if _uses_procedures(learner):
+    if uses_procedures(learner.memory):
         summary["hierarchy"] = state.pairs                                     # test phase (sgim.hierarchy)
         summary["hierarchy_learned"] = learner.hierarchy.table(learner.tasks)   # learned while exploring
         summary["hierarchy_learned_during_run"] = state.learned
@@ -373,34 +374,3 @@ def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) ->
     if hasattr(learner.models, "merged_hierarchy"):   # sgim-saht: H of the models and the procedures in one
         summary["hierarchy_merged"] = learner.models.merged_hierarchy(learner, state.pairs)
     return summary
-
-
-def _uses_procedures(learner: Learner) -> bool:
-    return bool((learner.memory.procedure_spaces[: learner.memory.n, 0] >= 0).any())
-
-
-def _figures(out: Path, learner: Learner, summary: dict, metrics: pa.Table, run_table: dict) -> None:
-    """The run's PNGs: learning curves, strategy (and teacher) shares, the hierarchy, CHIME's models."""
-    from ..report.figures import hierarchy, hierarchy_edges
-    from ..report.plots import learning_curves, strategy_shares, teacher_shares
-
-    algo, env, seed = run_table["algorithm"], run_table["env"], run_table["seed"]
-    title = f"{algo} on {env}, seed {seed}"
-    learning_curves(metrics, out / "learning_curves.png", title=title)
-    strategy_shares(learner.memory, out / "strategies.png", title=title)
-    if learner.memory.teacher_names:
-        teacher_shares(learner.memory, out / "teachers.png", title=title)
-    if _uses_procedures(learner):
-        graphs = {"learned while exploring: P(best decomposition) >= 0.25": hierarchy_edges(summary["hierarchy_learned"], 0.25),
-                  "test phase: share of the test goals >= 0.1": hierarchy_edges(summary["hierarchy"], 0.1)}
-        hierarchy(graphs, {k: c for k, c in zip(graphs, ("#1f77b4", "#d62728"))}, out / "hierarchy.png",
-                  f"{title}: hierarchy H, task -> the spaces of its procedures")
-    if getattr(learner, "models", None) is not None:
-        from ..report.chime import hierarchy_figure, timeline_figure
-
-        hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title=title)
-        timeline_figure(learner.models, run_table["episodes"], out / "chime_timeline.png", title=title)
-    if "hierarchy_merged" in summary:
-        from ..report.chime import merged_hierarchy_figure
-
-        merged_hierarchy_figure(summary["hierarchy_merged"], out / "hierarchy_merged.png", title=title)

@@ -14,16 +14,9 @@ _EVENTS = {"discovered": ("o", "#2ca02c"), "refined": ("D", "#1f77b4"), "control
            "dropped": ("X", "#d62728")}
 
 
-def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> Path:
-    """The hierarchy H of the active models: an arrow output -> input per model (solid, labelled with its
-    competence and discovery episode) and output -> context observable (dotted); other contexts listed
-    under the output.  Primitives at the bottom, each space above what it uses; spaces without a model
-    are grey."""
-    import networkx as nx
-
-    plt = _pyplot()
-    active = [m for m in models.models if m.active]
-    nodes = [ACTIONS] + list(spaces)
+def _model_edges(active: list, spaces: list[str]) -> tuple[list, list, dict]:
+    """Per active model its arrow output -> input (with the model), an arrow output -> each context observable
+    it must reach first, and the other contexts noted under the output."""
     solid, dotted, notes = [], [], {}
     for m in active:
         spec = m.spec
@@ -34,6 +27,20 @@ def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> 
                 dotted.append((spec.output, k))
             else:
                 notes.setdefault(spec.output, []).append(c)
+    return solid, dotted, notes
+
+
+def hierarchy_figure(models, spaces: list[str], path: Path, title: str = "") -> Path:
+    """The hierarchy H of the active models: an arrow output -> input per model (solid, labelled with its
+    competence and discovery episode) and output -> context observable (dotted); other contexts listed
+    under the output.  Primitives at the bottom, each space above what it uses; spaces without a model
+    are grey."""
+    import networkx as nx
+
+    plt = _pyplot()
+    active = [m for m in models.models if m.active]
+    nodes = [ACTIONS] + list(spaces)
+    solid, dotted, notes = _model_edges(active, spaces)
     edges: dict[str, dict[str, float]] = {}
     for a, b in [(a, b) for a, b, _ in solid if a != b] + dotted:
         edges.setdefault(a, {})[b] = 1.0

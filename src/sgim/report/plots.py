@@ -86,3 +86,30 @@ def teacher_shares(memory, path: Path, title: str = "", window: int | None = Non
     codes = np.array([code.get((t, k), len(pairs)) for t, k in zip(teacher.tolist(), strategy.tolist())],
                      dtype=np.int64)
     return _shares_over_time(memory, codes, labels, path, title, "teacher and kind", window)
+
+
+def run_figures(out: Path, learner, summary: dict, metrics: pa.Table, run_table: dict) -> None:
+    """The run's PNGs: learning curves, strategy (and teacher) shares, the hierarchy, CHIME's models."""
+    from ..statistics import uses_procedures
+    from .figures import hierarchy, hierarchy_edges
+
+    algo, env, seed = run_table["algorithm"], run_table["env"], run_table["seed"]
+    title = f"{algo} on {env}, seed {seed}"
+    learning_curves(metrics, out / "learning_curves.png", title=title)
+    strategy_shares(learner.memory, out / "strategies.png", title=title)
+    if learner.memory.teacher_names:
+        teacher_shares(learner.memory, out / "teachers.png", title=title)
+    if uses_procedures(learner.memory):
+        graphs = {"learned while exploring: P(best decomposition) >= 0.25": hierarchy_edges(summary["hierarchy_learned"], 0.25),
+                  "test phase: share of the test goals >= 0.1": hierarchy_edges(summary["hierarchy"], 0.1)}
+        hierarchy(graphs, {k: c for k, c in zip(graphs, ("#1f77b4", "#d62728"))}, out / "hierarchy.png",
+                  f"{title}: hierarchy H, task -> the spaces of its procedures")
+    if getattr(learner, "models", None) is not None:
+        from .chime import hierarchy_figure, timeline_figure
+
+        hierarchy_figure(learner.models, list(learner.env.outcome_spaces), out / "chime_hierarchy.png", title=title)
+        timeline_figure(learner.models, run_table["episodes"], out / "chime_timeline.png", title=title)
+    if "hierarchy_merged" in summary:
+        from .chime import merged_hierarchy_figure
+
+        merged_hierarchy_figure(summary["hierarchy_merged"], out / "hierarchy_merged.png", title=title)
