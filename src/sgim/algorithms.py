@@ -81,27 +81,36 @@ def _sgim_acts(c: dict, env: Environment, seed: int) -> list[Strategy]:
     return _sagg_riac(c, env, seed) + mimicry
 
 
-def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
+def _procedures(kind: type, c: dict, env: Environment, instead: str) -> Strategy:
+    """Procedure babbling of class ``kind`` (its parameters checked): procedures need two outcome spaces."""
     if len(env.outcome_spaces) < 2:
         raise ConfigError(f"procedures decompose a goal into subgoals of other outcome spaces; {env.name} has one "
-                          f"({', '.join(env.outcome_spaces)}): use sagg-riac or sgim-acts there")
+                          f"({', '.join(env.outcome_spaces)}): use {instead} there")
     try:
-        procedure = ProcedureBabbling(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
+        return kind(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
     except ValueError as e:
         raise ConfigError(str(e)) from None
+
+
+def _imitation(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    """SGIM-PB's social strategies: per teacher, what to imitate, one strategy per kind it answers with."""
+    social: list[Strategy] = []
+    for t in _teachers(c, env, seed, ("action", "procedure")):
+        if "action" in t.kinds:
+            social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
+        if "procedure" in t.kinds:
+            social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
+    return social
+
+
+def _im_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
+    procedure = _procedures(ProcedureBabbling, c, env, "sagg-riac or sgim-acts")
     # as in IM-PB: the action strategy explores primitives (SAGG-RIAC); sequences come from procedures
     return [ActionExploration(c["explore.noise"], c["explore.random_rate"], 1), procedure]
 
 
 def _sgim_pb(c: dict, env: Environment, seed: int) -> list[Strategy]:
-    autonomous = _im_pb(c, env, seed)
-    social: list[Strategy] = []
-    for t in _teachers(c, env, seed, ("action", "procedure")):   # what to imitate: one strategy per kind
-        if "action" in t.kinds:
-            social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
-        if "procedure" in t.kinds:
-            social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
-    return autonomous + social
+    return _im_pb(c, env, seed) + _imitation(c, env, seed)
 
 
 def _chime_models(c: dict, env: Environment, seed: int, unified: bool = False):
@@ -129,20 +138,8 @@ def _saht_models(c: dict, env: Environment, seed: int):
 def _sgim_saht(c: dict, env: Environment, seed: int, models) -> list[Strategy]:
     from .chime import DiscoveredProcedureBabbling
 
-    if len(env.outcome_spaces) < 2:
-        raise ConfigError(f"procedures decompose a goal into subgoals of other outcome spaces; {env.name} has one "
-                          f"({', '.join(env.outcome_spaces)}): use chime there")
-    try:
-        procedure = DiscoveredProcedureBabbling(c["procedure.length"], c["procedure.noise"], c["explore.max_primitives"])
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
-    social: list[Strategy] = []
-    if check_teachers(c, env.outcome_spaces):                    # only where the environment has teachers
-        for t in _teachers(c, env, seed, ("action", "procedure")):
-            if "action" in t.kinds:
-                social.append(MimicAction(t, c["explore.noise"], c["explore.max_primitives"]))
-            if "procedure" in t.kinds:
-                social.append(EmulateProcedure(t, c["procedure.noise"], c["explore.max_primitives"]))
+    procedure = _procedures(DiscoveredProcedureBabbling, c, env, "chime")
+    social = _imitation(c, env, seed) if check_teachers(c, env.outcome_spaces) else []   # where the env has teachers
     return _chime(c, env, seed, models) + [procedure] + social
 
 
