@@ -280,7 +280,8 @@ def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, 
         ax.set_ylim(-0.5, top + 0.5)
         ax.set_yticks(range(top + 1), [f"level {i}" for i in range(top + 1)])
         ax.set_xticks([])
-        ax.set_title(label, color=colour[label])
+        ax.set_title("\n".join(textwrap.wrap(label, int(12 * fig.get_figwidth() / len(labels)))), color=colour[label],
+                     fontsize=10)
         for side in ("top", "right", "bottom"):
             ax.spines[side].set_visible(False)
         drawn.append((ax, label, lv))
