@@ -27,6 +27,20 @@ def sgim(*args):
     return subprocess.run([sys.executable, "-m", "sgim", *map(str, args)], capture_output=True, text=True)
 
 
+def killed_after_first_checkpoint(args, out: Path, jitter: float) -> subprocess.Popen:
+    """``python -m sgim *args`` SIGKILLed at a random moment up to ``jitter`` s after its first checkpoint in
+    ``out`` appears (waited for up to 60 s): the ended process."""
+    proc = subprocess.Popen([sys.executable, "-m", "sgim", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not list((out / "checkpoints").glob("ckpt-*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(float(np.random.default_rng().uniform(0, jitter)))
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    return proc
+
+
 def sgim_here(*args):
     """The CLI in this process (no interpreter start-up): exit_code, stdout, stderr."""
     from typer.testing import CliRunner
@@ -277,14 +291,7 @@ def test_sigkill_at_a_random_moment_then_resume_is_identical(reference, tmp_path
     out = tmp_path / "killed"
     args = ["run", "--env", ENV, "--algo", "sagg-riac", "--out", out, "--quiet",
             *[x for k, v in RUN.items() for x in (f"--{k.replace('_', '-')}", v)]]
-    proc = subprocess.Popen([sys.executable, "-m", "sgim", *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 60
-    while not list((out / "checkpoints").glob("ckpt-*.npz")) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(float(np.random.default_rng().uniform(0, 0.8)))
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    proc = killed_after_first_checkpoint(args, out, 0.8)
     assert proc.returncode == -signal.SIGKILL
     assert not (out / "summary.json").exists(), "the run finished before it was killed"
     r = sgim(*args, "--resume")

@@ -3,11 +3,6 @@ of the models, procedures reach their subgoals closed loop, a successful plan be
 exploitation chooser, the merged H, and a checkpoint that resumes identically."""
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pytest
@@ -18,7 +13,7 @@ from sgim.competence import normalised_distance
 from sgim.spaces import Procedure
 from sgim.store import checkpoint as ck
 from sgim.strategies import Attempt
-from test_checkpoint import assert_same_learner, assert_same_run, assert_same_structure, sgim
+from test_checkpoint import assert_same_learner, assert_same_run, assert_same_structure, killed_after_first_checkpoint, sgim
 from toy_env import Chain
 
 FAST = {"chime.analyse_every": 10, "chime.controllable_hold": 40, "chime.min_data": 20}
@@ -194,14 +189,7 @@ def test_a_run_killed_at_a_random_moment_resumes_to_the_same_files(tmp_path):
     reference, out = tmp_path / "reference", tmp_path / "killed"
     r = sgim("run", "--out", reference, *run)
     assert r.returncode == 0, r.stderr
-    proc = subprocess.Popen([sys.executable, "-m", "sgim", "run", "--out", str(out), *map(str, run)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 60
-    while not list((out / "checkpoints").glob("ckpt-*.npz")) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(float(np.random.default_rng().uniform(0, 0.3)))
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    killed_after_first_checkpoint(["run", "--out", out, *run], out, 0.3)
     assert not (out / "summary.json").exists(), "the run finished before it was killed"
     r = sgim("run", "--out", out, *run, "--resume")
     assert r.returncode == 0, r.stderr
