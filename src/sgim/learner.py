@@ -314,19 +314,14 @@ class Learner:
         tasks = [-1 if (t is None or not s.needs_goal) else self._task_code.get(t, -1) for s, t, _ in choices]
         codes = [self._code[s.name] for s, _, _ in choices]
         teachers = [self._teacher_code.get(a.teacher, -1) for a in attempts]
-        if self.memory.contexts:   # one episode at a time, each with its context
-            contexts = contexts if contexts is not None else [self.context]
+        if self.memory.contexts or len(attempts) == 1:   # one at a time (each with its context, if any)
+            if contexts is None:
+                contexts = [self.context if self.memory.contexts else None] * len(attempts)
             ids = [self.memory.add(a.actions, {k: v[j] for k, v in outcomes.items()},
                                    {k: bool(v[j]) for k, v in changed.items()}, strategy=codes[j], task=tasks[j],
                                    goal=raw_goals[j], competence=comps[j], procedure=a.procedure, means=a.means,
                                    teacher=teachers[j], context=contexts[j]) for j, a in enumerate(attempts)]
             return ids[0]
-        if len(attempts) == 1:
-            a = attempts[0]
-            return self.memory.add(a.actions, {k: v[0] for k, v in outcomes.items()},
-                                   {k: bool(v[0]) for k, v in changed.items()}, strategy=codes[0], task=tasks[0],
-                                   goal=raw_goals[0], competence=comps[0], procedure=a.procedure, means=a.means,
-                                   teacher=teachers[0])
         return self.memory.add_many([a.actions for a in attempts], outcomes, changed, strategy=codes, task=tasks,
                                     goal=raw_goals, competence=np.asarray(comps), teacher=teachers,
                                     procedure=[a.procedure for a in attempts],

@@ -152,10 +152,11 @@ class UnifiedTasks(ModelSet):
         out = []
         for g, known in zip(goals, recorded):
             choose = _Choose(self, space, g, known, floor)
-            if choose.replays(env, context):
+            cost = choose.plan_cost(env, context)
+            if choose.replays(env, context, cost):
                 out.append(Means(known.actions, known.cost, known.procedure, run=choose, source=known.source))
             else:
-                out.append(Means(np.zeros((0, p)), choose.plan_cost(env, context), run=choose))
+                out.append(Means(np.zeros((0, p)), cost, run=choose))
         return out
 
     def same_start(self, episode: int, state: dict) -> bool:
@@ -228,9 +229,10 @@ class _Choose:
         prop = Planner(self.models).best_proposal(self.space, act, self.goal)
         return max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
 
-    def replays(self, env, context: dict) -> bool:
+    def replays(self, env, context: dict, plan_cost: float | None = None) -> bool:
+        """Whether the recorded episode is replayed here (``plan_cost``: the plan's, when already known)."""
         return (self.known is not None and self.models.same_start(self.known.source, env.observe().outcomes)
-                and self.known.cost <= self.plan_cost(env, context))
+                and self.known.cost <= (self.plan_cost(env, context) if plan_cost is None else plan_cost))
 
     def __call__(self, env, context: dict):
         if self.replays(env, context):
