@@ -149,7 +149,10 @@ def test_a_closed_loop_episode_is_recorded_whole_and_every_primitive_is_a_transi
     assert n == 130 and chain.models.store.n == int(m.n_primitives[:n].sum())
     assert set(m.strategy_names) == {"action_space_exploration", "outcome_space_exploration"}
     goal_babbling = m.strategy[:n] == m.strategy_names.index("outcome_space_exploration")
-    assert goal_babbling.any() and (m.task[:n][goal_babbling] >= 0).all() and (m.task[:n][~goal_babbling] == -1).all()
+    has_task = m.task[:n] >= 0        # chosen in a task's region: every episode once a task is discovered
+    first = int(np.argmax(has_task))
+    assert goal_babbling.any() and has_task[first:].all() and not has_task[:first].any()
+    assert first > 0 and not goal_babbling[:first].any()   # before: random primitives, the only strategy
     assert (m.n_primitives[:n][goal_babbling] > 1).any()          # plans of several primitives, one episode each
 
 

@@ -30,11 +30,11 @@ the static algorithms:
   observation; a dynamic task set runs every other attempt one primitive at a
   time too, each a transition of its models; the episode is recorded as one
   episode all the same;
-* a goal-less strategy with ``own_interest`` is chosen by the interest map
-  like the others: the map holds a one-dimensional pseudo-task named after the
-  strategy, whose progress sample after each of its episodes is its measure
-  ``strategy.interest_measure(learner)`` minus the mean of its previous
-  ``interest.window`` measures (its goal is ignored).
+* a goal-less strategy ``in_regions`` (CHIME's action-space exploration) is
+  offered in every task's regions and measured like the goal strategies, at
+  the goal it was chosen for and at every w_r, so that every interest is in
+  the same units: the rise of the learner's competence at a point; while no
+  task exists, a goal-less strategy is drawn at random.
 
 With ``learner.batch`` = B > 1, lines 1 to 3 run B episodes at a time and lines 4
 to 6 then learn from them in order (:mod:`sgim.batch`); B = 1 is the loop above,
@@ -60,7 +60,7 @@ from .memory import Memory
 from .procedures import Means, Resolver
 from .strategies import Attempt, Strategy
 
-STATE_VERSION = 3
+STATE_VERSION = 4
 """The layout of a learner's state; a checkpoint of another layout is refused (:meth:`Learner._checkpoint_restore`)."""
 
 
@@ -148,11 +148,11 @@ class Learner:
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
-        measured = [s for s in strategies if not s.needs_goal and s.own_interest]
+        goal_strategies += [s for s in strategies if not s.needs_goal and s.in_regions]   # chosen in regions too
         self.interest: InterestMap | None = None
-        if goal_strategies or measured:
+        if goal_strategies:
             self.interest = InterestMap(
-                {s.name: s.cost for s in goal_strategies + measured}, self.rng_select,
+                {s.name: s.cost for s in goal_strategies}, self.rng_select,
                 split_threshold=config["interest.split_threshold"], window=config["interest.window"],
                 candidate_cuts=config["interest.candidate_cuts"], p_interest=config["interest.p_interest"],
                 p_random=config["interest.p_random"], p_poor=config["interest.p_poor"],
@@ -160,12 +160,9 @@ class Learner:
             for task in self.tasks:
                 self.interest.add_task(task, env.outcome_spaces[task].dim,
                                        [s.name for s in goal_strategies if s.applies_to(task)])
-            for s in measured:
-                self.interest.add_task(s.name, 1, [s.name])
         self.hierarchy = Hierarchy(int(config.get("procedure.length", 2)))
         self._goal_strategies = goal_strategies
         self._goalless = [s for s in strategies if not s.needs_goal]
-        self._measures: dict[str, list[float]] = {s.name: [] for s in measured}
         self._reached = {s.name: [t for t in self.tasks if s.applies_to(t)] for s in goal_strategies}   # comp(w_r)
         self._code = {s.name: kinds.index(s.kind) for s in strategies}
         self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
@@ -176,7 +173,7 @@ class Learner:
         self.resolver = Resolver(self.memory, self.k, self.gamma)
         self.episode = 0
         self.batch = int(config.get("learner.batch", 1))
-        if self.batch > 1 and (models is not None or measured):
+        if self.batch > 1 and models is not None:
             raise ConfigError(f"learner.batch must be 1 for a dynamic task set (CHIME), got {self.batch}: its models "
                               "learn from each primitive as it runs, and its plans from what they learned")
         self._planned: batch.PlannedEpisodes | None = None
@@ -246,7 +243,7 @@ class Learner:
     def select(self, n: int) -> list[tuple[Strategy, str | None, np.ndarray | None]]:
         """Alg. 1 line 1 for ``n`` episodes: (strategy, task, normalised goal) from the interest map as it
         stands; (a goal-less strategy, None, None) without one."""
-        if self.interest is None:
+        if self.interest is None or not self.interest.pairs:   # no interest map, or no task yet
             return [(self._goalless[i], None, None) for i in self.rng_select.integers(len(self._goalless), size=n).tolist()]
         return [(self.strategies[c.strategy], c.task, c.goal) for c in self.interest.select_many(n)]
 
@@ -264,19 +261,11 @@ class Learner:
         (strategy, task, point, competence, progress sample) at w_g and at every w_r."""
         m = len(attempts)
         spaces = self.env.outcome_spaces
-        imap = self.interest
         comps = [math.nan] * m
         raw_goals: list[np.ndarray | None] = [None] * m
         points: list[list] = [[] for _ in range(m)]
         for j, (strategy, task, goal) in enumerate(choices):
             if task is None:
-                continue
-            if not strategy.needs_goal:                  # own interest: the strategy's measure
-                c = float(strategy.interest_measure(self))
-                past = self._measures[strategy.name]
-                points[j].append((strategy.name, task, goal, c, c - sum(past) / len(past) if past else 0.0))
-                past.append(c)
-                del past[: -imap.window]
                 continue
             space = spaces[task]
             reached = space.normalise(outcomes[task][j])
@@ -311,7 +300,7 @@ class Learner:
 
     def _record(self, choices, attempts, outcomes, changed, comps, raw_goals, contexts=None) -> int:
         """Put the m episodes in the memory; the id of the first."""
-        tasks = [-1 if (t is None or not s.needs_goal) else self._task_code.get(t, -1) for s, t, _ in choices]
+        tasks = [-1 if t is None else self._task_code.get(t, -1) for _, t, _ in choices]
         codes = [self._code[s.name] for s, _, _ in choices]
         teachers = [self._teacher_code.get(a.teacher, -1) for a in attempts]
         if self.memory.contexts or len(attempts) == 1:   # one at a time (each with its context, if any)

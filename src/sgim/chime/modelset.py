@@ -220,23 +220,6 @@ class ModelSet:
             i += dim
         return out
 
-    def surprise(self, episode: int) -> float:
-        """Interest measure of action-space exploration: over the spaces that changed at each primitive of
-        ``episode``, the mean of the best competence with which an active model predicted the change
-        (0 for a space without a model).  Its progress is the progress of the forward models."""
-        rows = self.store.rows_of_episode(episode)
-        scores = []
-        for k in self.spaces:
-            hit = rows[self.store.changed[k][rows]]
-            if hit.size == 0:
-                continue
-            best = np.zeros(hit.size)
-            for m in self.models_of(k):
-                e = forward_errors(self.store, m.data, hit, self.params.neighbours, self.params.ridge)
-                best = np.maximum(best, model_competence(e, self.params.slope))
-            scores.extend(best.tolist())
-        return float(np.mean(scores)) if scores else 0.0
-
     def summary(self) -> list[dict]:
         """``discovered_models`` of summary.json: every event, in order."""
         return [dict(e) for e in self.events]

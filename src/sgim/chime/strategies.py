@@ -4,11 +4,11 @@ procedure babbling over the discovered tasks.
 * ``action_space_exploration`` (goal-less): a random compound action of
   n ~ U{1..length} primitives, each uniform in A, executed one primitive at a
   time so that every primitive is a transition of the models' data.  It is
-  chosen by interest like every strategy: the interest map holds a
-  one-dimensional pseudo-task for it whose "competence" after each of its
-  episodes is :meth:`~sgim.chime.discovery.ModelSet.surprise`, how well the
-  current models predicted what changed; its progress is the progress of the
-  forward models (0 before any model exists, rising after each discovery).
+  chosen by interest like every strategy (``in_regions``): offered in every
+  discovered task's regions, its progress there is the rise of competence
+  at the goals it was chosen for (it ignores them) and at what it reached,
+  in the same units as goal babbling's; before any task exists it is the
+  only strategy run.
 * ``outcome_space_exploration`` (goal babbling per discovered task): for a
   goal w_g of a discovered task Omega_j chosen by the interest map, plan
   towards it through the models in closed loop (:mod:`sgim.chime.planning`),
@@ -27,11 +27,11 @@ from ..strategies.base import Attempt, Strategy
 
 
 class ActionSpaceExploration(Strategy):
-    """sigma_action-space: random primitives, no goal, interest = progress of the models' predictions."""
+    """sigma_action-space: random primitives, no goal; its interest is measured in the regions like the others'."""
 
     name = "action_space_exploration"
     needs_goal = False
-    own_interest = True
+    in_regions = True
 
     def __init__(self, models, length: int, cost: float = 1.0) -> None:
         super().__init__(cost)
@@ -42,9 +42,6 @@ class ActionSpaceExploration(Strategy):
         n = int(rng.integers(1, self.length + 1))
         actions = learner.env.action_space.sample(rng, n)
         return Attempt(actions, run=functools.partial(self.models.run_actions, learner.episode, actions))
-
-    def interest_measure(self, learner) -> float:
-        return self.models.surprise(learner.episode)
 
 
 class OutcomeSpaceExploration(Strategy):

@@ -6,9 +6,10 @@ strategies) it proposes what to execute.  ``cost`` divides its interest in
 the interest map; ``needs_goal`` says whether the interest map chooses goals
 for it.  ``name`` is unique in a learner (the interest map's key); ``kind``
 is what the episode log shows (``mimic_action`` for every teacher's mimicry,
-the teacher being logged beside it).  A goal-less strategy with
-``own_interest`` is chosen by the interest map through its own measure,
-``interest_measure(learner)`` (see :mod:`sgim.learner`).
+the teacher being logged beside it).  A goal-less strategy ``in_regions``
+is offered by the interest map in every task's regions like a goal
+strategy: chosen with a task and goal, and measured at that goal (the
+rise of competence there, SGIM-ACTS), though its attempt ignores them.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class Strategy:
 
     name: str = ""
     needs_goal: bool = True
-    own_interest: bool = False
+    in_regions: bool = False
     teacher = None
 
     @property
@@ -67,8 +68,4 @@ class Strategy:
         """The attempts of several episodes of a batch (``learner.batch``), all from the learner as it stands;
         the default makes them one by one."""
         return [self.attempt(learner, t, g, rng) for t, g in zip(tasks, goals)]
-
-    def interest_measure(self, learner) -> float:
-        """The competence-like measure in [0, 1] of the episode just run, whose progress is this goal-less
-        strategy's interest (only for ``own_interest`` strategies)."""
         raise NotImplementedError
