@@ -352,11 +352,14 @@ def test_a_checkpoint_of_an_older_layout_is_refused_in_one_line():
     with ``goals``) is refused with one CheckpointError line, not restored half-way."""
     tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
     del tree["attrs"]["state_version"]
-    with pytest.raises(ck.CheckpointError, match="state layout 1, this sgim reads layout 3") as e:
+    with pytest.raises(ck.CheckpointError, match="state layout 1, this sgim reads layout 4") as e:
         ck.decode(tree, arrays)
     assert "\n" not in str(e.value)
     tree["attrs"]["state_version"] = 2            # before H per task (a task set that grows keeps its H)
-    with pytest.raises(ck.CheckpointError, match="state layout 2, this sgim reads layout 3"):
+    with pytest.raises(ck.CheckpointError, match="state layout 2, this sgim reads layout 4"):
+        ck.decode(tree, arrays)
+    tree["attrs"]["state_version"] = 3            # before action-space exploration was chosen in the regions
+    with pytest.raises(ck.CheckpointError, match="state layout 3, this sgim reads layout 4"):
         ck.decode(tree, arrays)
     tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
     text = json.dumps(tree).replace('"rows":', '"goals":', 1)

@@ -184,8 +184,8 @@ class Learner:
     def _checkpoint_restore(self) -> None:
         if self.state_version != STATE_VERSION:   # the checkpoint loader reports it as a CheckpointError
             raise StateLayoutError(f"this checkpoint holds a learner of state layout {self.state_version}, this sgim "
-                                  f"reads layout {STATE_VERSION} (interest map per task, procedure trees, H per task): start the "
-                                  "run again")
+                                  f"reads layout {STATE_VERSION} (interest map per task, procedure trees, H per task, "
+                                  "every strategy in the regions): start the run again")
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:
