@@ -338,3 +338,22 @@ def test_refinement_is_tried_for_a_model_that_is_not_weak():
     parent = [m for m in learner.models.models if m.id == refined[0]["model"]][0].parent
     before = [m for m in learner.models.models if m.id == parent][0]
     assert max(c for _, c in before.history) >= learner.models.params.controllable_competence
+
+
+def test_the_task_set_shrinks_when_its_last_model_is_dropped():
+    """The tasks are the outputs of the active models: a space whose models are all dropped leaves the task
+    set (no goal of it is chosen, it is no subgoal space) until a model of it is discovered again."""
+    learner = make_learner("chime", Chain(), seed=0, overrides={**FAST, "chime.max_context": 0}).run(130)
+    assert sorted(learner.tasks) == sorted({m.spec.output for m in learner.models.active()})
+    gone = learner.tasks[-1]
+    for m in learner.models.models_of(gone):
+        learner.models.analysis._retire(m, learner.episode, "test")
+    learner.models.analysis._drop(learner, learner.episode)
+    assert gone not in learner.tasks and (gone, "outcome_space_exploration") not in learner.interest.pairs
+    start = learner.memory.n
+    learner.run(20)
+    code = learner.memory.names.index(gone)
+    back = [e["episode"] for e in learner.models.events if e["output"] == gone and e["event"] == "discovered"
+            and e["episode"] >= start]
+    chosen = learner.memory.task[start: learner.memory.n] == code
+    assert not chosen[: (back[0] - start + 1) if back else None].any()

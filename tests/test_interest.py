@@ -203,3 +203,24 @@ def test_weights_follow_splits_and_new_tasks():
         share = sum(c.task == task and c.strategy == s for c in drawn) / len(drawn)
         assert share == pytest.approx(w / total, abs=0.03), (task, s)
     assert sum(len(p.leaves) for p in im.tasks.values()) > 20
+
+
+def test_a_removed_task_is_never_chosen_learns_nothing_and_comes_back_as_it_was():
+    """A task taken out of the task set (its last model dropped) offers nothing in any mode and ignores
+    points; added again, its regions weigh as before."""
+    im = _map({"s": 1.0}, split_threshold=10)
+    im.add_task("a", 1, ["s"])
+    im.add_task("b", 1, ["s"])
+    rng = np.random.default_rng(6)
+    for _ in range(60):
+        im.update("s", "a", rng.random(1), 0.5, 0.05)
+        im.update("s", "b", rng.random(1), 0.5, 0.01)
+    leaves = len(im.tasks["b"].leaves)
+    before = [im.select().task for _ in range(2000)].count("b")
+    assert leaves > 2 and before > 100
+    im.remove_task("b")
+    assert all(im.select().task == "a" for _ in range(2000))          # interest, random and poor modes
+    im.update("s", "b", np.array([0.5]), 1.0, 0.9)
+    assert len(im.tasks["b"].leaves) == leaves and sum(leaf.n for leaf in im.tasks["b"].leaves) == 60
+    im.add_task("b", 1, ["s"])
+    assert [im.select().task for _ in range(2000)].count("b") == pytest.approx(before, rel=0.2)

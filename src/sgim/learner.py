@@ -240,6 +240,16 @@ class Learner:
                 if s.applies_to(task):
                     self._reached[s.name].append(task)
 
+    def remove_task(self, task: str) -> None:
+        """Take the outcome space ``task`` out of the task set (a dynamic task set whose last model of it was
+        dropped): no strategy aims at it or uses it as a subgoal space until :meth:`add_task` adds it again."""
+        if task in self.tasks:
+            self.tasks.remove(task)
+            self.interest.remove_task(task)
+            for reached in self._reached.values():
+                if task in reached:
+                    reached.remove(task)
+
     def select(self, n: int) -> list[tuple[Strategy, str | None, np.ndarray | None]]:
         """Alg. 1 line 1 for ``n`` episodes: (strategy, task, normalised goal) from the interest map as it
         stands; (a goal-less strategy, None, None) without one."""

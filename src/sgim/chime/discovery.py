@@ -108,7 +108,7 @@ class Analysis(Measures):
             m.best = max(m.best, m.competence)
             m.history.append((episode, m.competence))
         self._controllability(episode)
-        self._drop(episode)
+        self._drop(learner, episode)
         self._refine(episode, budget)
         self._discover(learner, episode, changed, budget)
         self._residuals = {}
@@ -126,7 +126,7 @@ class Analysis(Measures):
                 ms.controllable[space] = episode
                 ms.event(episode, "controllable", m)
 
-    def _drop(self, episode: int) -> None:
+    def _drop(self, learner, episode: int) -> None:
         ms, p = self.models, self.p
         for m in sorted(ms.active(), key=lambda m: m.score(p.context_gain)):
             if m.competence < p.disable_competence or self.competence(m.data, explained=True)[1] < p.min_explained:
@@ -147,6 +147,9 @@ class Analysis(Measures):
         for space in list(ms.controllable):
             if not ms.models_of(space):
                 del ms.controllable[space]
+        for space in list(learner.tasks):
+            if not ms.models_of(space):
+                learner.remove_task(space)               # the task set shrinks with its last model
 
     def _retire(self, m, episode: int, reason: str) -> None:
         m.active = False

@@ -5,7 +5,8 @@ After every episode the data of the active models take in its transitions
 (:mod:`sgim.chime.data`); every ``analyse_every`` episodes from episode
 ``analyse_from`` the analysis (:mod:`sgim.chime.discovery`) scores, drops,
 refines and discovers models.  The first kept model of Omega_j makes Omega_j
-a task (``learner.add_task``) with its own interest map.  The hierarchy H of
+a task (``learner.add_task``) with its own interest map; a space whose last model is dropped leaves
+the task set (``learner.remove_task``) until a model of it is found again.  The hierarchy H of
 the active models is :mod:`sgim.chime.hierarchy`.
 
 Candidate context spaces: every ``<space>@start`` and every context space of

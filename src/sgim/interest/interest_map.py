@@ -32,7 +32,9 @@ Selection (line 1) mixes three modes, drawn each episode from the map's own gene
   competence of the strategy's recent points there (Gaussian noise ``poor_noise``).
 
 When every interest is zero the first and third modes fall back to the second.  Goals are in the task's
-normalised unit box.  Tasks can be added at any episode (CHIME's emerging tasks).  The weights of every
+normalised unit box.  Tasks can be added at any episode (CHIME's emerging tasks) and removed (a task whose
+last model was dropped): a removed task keeps its regions, offers nothing, and learns nothing until it is
+added again, with its regions as they were.  The weights of every
 (region, strategy) live in one Fenwick tree, rewritten one entry per update; a split zeroes the parent's
 entries and appends its children's.
 """
@@ -58,12 +60,14 @@ class Choice:
 
 @dataclass
 class TaskPartition:
-    """One task's partition: the root region, its leaves, and the strategies offered for the task."""
+    """One task's partition: the root region, its leaves, the strategies offered for the task, and whether the
+    task is in the task set (``active``)."""
 
     dim: int
     strategies: list[str]
     root: Region
     leaves: list[Region]
+    active: bool = True
 
 
 class InterestMap:
@@ -118,12 +122,30 @@ class InterestMap:
         for s in strategies:
             if s not in self.costs:
                 raise ValueError(f"unknown strategy {s!r}")
-        if task in self.tasks:
+        part = self.tasks.get(task)
+        if part is not None:
+            if not part.active:                  # back in the task set: its regions weigh again
+                part.active = True
+                self.pairs.extend((task, s) for s in part.strategies)
+                for leaf in part.leaves:
+                    for k, s in enumerate(part.strategies):
+                        self.weights.set(leaf, k, self.costs[s])
             return
         root = Region(np.zeros(dim), np.ones(dim), len(strategies))
         self.tasks[task] = TaskPartition(int(dim), list(strategies), root, [root])
         self.pairs.extend((task, s) for s in strategies)
         self.weights.append(task, root, [self.costs[s] for s in strategies])
+
+    def remove_task(self, task: str) -> None:
+        """Take ``task`` out of the choices: its pairs go, its regions' weights are 0 (their points are kept)."""
+        part = self.tasks.get(task)
+        if part is None or not part.active:
+            return
+        part.active = False
+        self.pairs = [pair for pair in self.pairs if pair[0] != task]
+        for leaf in part.leaves:
+            for k in range(len(part.strategies)):
+                self.weights.zero(leaf, k)
 
     # ---------------------------------------------------------------- selection
     def select(self) -> Choice:
@@ -159,8 +181,11 @@ class InterestMap:
     # ------------------------------------------------------------------ update
     def update(self, strategy: str, task: str, point: np.ndarray, competence: float, sample: float) -> None:
         """Add a point of ``strategy`` (its competence and progress sample) to the leaf of ``task`` holding it;
-        split the leaf when it holds too many points.  A strategy not offered for the task adds nothing."""
+        split the leaf when it holds too many points.  A strategy not offered for the task, or a removed task,
+        adds nothing."""
         part = self.tasks[task]
+        if not part.active:
+            return
         try:
             k = part.strategies.index(strategy)
         except ValueError:
@@ -234,6 +259,10 @@ class _Weights:
     def set(self, leaf: Region, k: int, cost: float) -> None:
         """Rewrite the weight of (``leaf``, strategy ``k``) after its interest changed."""
         self._write(leaf.slot + k, leaf, k, cost)
+
+    def zero(self, leaf: Region, k: int) -> None:
+        """Weight 0 for (``leaf``, strategy ``k``) (its task was removed)."""
+        self._put(leaf.slot + k, 0.0)
 
     def split(self, task: str, leaf: Region, children: tuple[Region, Region], costs: list[float]) -> None:
         for j in range(len(costs)):
