@@ -361,8 +361,61 @@ def test_a_checkpoint_of_an_older_layout_is_refused_in_one_line():
     tree["attrs"]["state_version"] = 3            # before action-space exploration was chosen in the regions
     with pytest.raises(ck.CheckpointError, match="state layout 3, this sgim reads layout 4"):
         ck.decode(tree, arrays)
-    tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
+    from sgim.store import tree as layout
+
+    layout._hook_for(None)
+    hooks = list(layout.HOOKS)
+    layout.HOOKS[:] = [h for h in hooks if h.name != "interest_partition"]   # regions as objects, as once saved
+    try:
+        tree, arrays = ck.encode(make_learner("sagg-riac", ENV, seed=1).run(30))
+    finally:
+        layout.HOOKS[:] = hooks
+    assert _regions(ck.decode(tree, arrays).interest) == _regions(ck.decode(*ck.encode(ck.decode(tree, arrays))).interest)
     text = json.dumps(tree).replace('"rows":', '"goals":', 1)
     with pytest.raises(ck.CheckpointError, match="has no attribute 'goals' in this sgim") as e:
         ck.decode(json.loads(text), arrays)
     assert "\n" not in str(e.value)
+
+
+def _regions(imap):
+    """Every region of every partition, field by field, in pre-order; and each partition's leaves."""
+    out = []
+    for task, part in imap.tasks.items():
+        stack = [part.root]
+        while stack:
+            r = stack.pop()
+            out.append((task, r.lo.tolist(), r.hi.tolist(), r.volume, r.split_dim, r.slot, r.n,
+                        None if r.rows is None else r.rows[: r.n].tolist(), None if r.recent is None else r.recent.tolist(),
+                        r.counts, r.interest, r.split_value if r.split_dim >= 0 else None))
+            stack.extend(r.children or ())
+        out.append((task, part.strategies, part.active, [(r.lo.tolist(), r.hi.tolist()) for r in part.leaves]))
+    return out
+
+
+def test_an_interest_partition_is_saved_flat_and_restored_region_by_region():
+    """A task's partition is one hook node of flat arrays (not 10^4 objects); restored, every region has the
+    same box, cut, slot, points, windows and interests, and the list of leaves is the tree's own regions."""
+    from sgim.store.tree import _hook_named
+
+    learner = make_learner("sagg-riac", ENV, seed=1).run(600)
+    assert sum(len(p.leaves) for p in learner.interest.tasks.values()) > 10
+    tree, arrays = ck.encode(learner)
+    assert json.dumps(tree).count('"$hook": "interest_partition"') == len(learner.interest.tasks)
+    back = ck.decode(tree, arrays)
+    assert _regions(back.interest) == _regions(learner.interest)
+    for part in back.interest.tasks.values():
+        stack, found = [part.root], set()
+        while stack:
+            r = stack.pop()
+            stack.extend(r.children or ())
+            found |= {id(r)} if r.children is None else set()
+        assert {id(r) for r in part.leaves} == found
+    part = next(p for p in learner.interest.tasks.values() if len(p.leaves) > 2)
+    from sgim.interest.state import partition_state
+
+    state = partition_state(part)
+    for bad in (dict(state, leaves=state["leaves"][:-1]), dict(state, split=state["split"][:-1]),
+                dict(state, leaves=[0] * len(state["leaves"])), dict(state, rows=state["rows"][1:])):
+        with pytest.raises(ck.CorruptCheckpointError, match="interest map's partition") as e:
+            _hook_named("interest_partition").load(bad)
+        assert "\n" not in str(e.value)

@@ -25,7 +25,9 @@ Hooks, for what is not structural:
   saved as its name, its class reference (``sgim.envs.env_reference``: the
   registry name, or ``module:Class``), ``parameters()`` and ``get_state()``,
   and rebuilt with ``env_class(reference, imports=False)(**parameters)`` then
-  ``set_state`` (a ``module:Class`` reference is only found in a module already imported).
+  ``set_state`` (a ``module:Class`` reference is only found in a module already imported); an interest
+  map's partition of a task as a few flat arrays (:mod:`sgim.interest.state`: 10^4 small objects
+  otherwise).
 
 File format (:data:`VERSION` 1): an ordinary ``.npz`` (read with
 ``allow_pickle=False``) whose members are

@@ -68,10 +68,22 @@ def _env_load(state: dict):
     return env
 
 
+def _partition_load(state: dict):
+    from ..interest.state import partition_from_state
+
+    try:
+        return partition_from_state(state)
+    except (ValueError, TypeError, KeyError, IndexError) as e:
+        raise CorruptCheckpointError(f"cannot restore an interest map's partition: {e}") from None
+
+
 def _hooks() -> list[Hook]:
     from ..envs.base import Environment
+    from ..interest.interest_map import TaskPartition
+    from ..interest.state import partition_state
 
-    return [Hook("environment", Environment, _env_save, _env_load)]
+    return [Hook("environment", Environment, _env_save, _env_load),
+            Hook("interest_partition", TaskPartition, partition_state, _partition_load)]
 
 
 HOOKS: list[Hook] = []
