@@ -147,23 +147,23 @@ class Learner:
                              context_weight=float(config.get("context.weight", 1.0)))
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
-        goal_strategies = [s for s in strategies if s.needs_goal]
-        goal_strategies += [s for s in strategies if not s.needs_goal and s.in_regions]   # chosen in regions too
+        offered = ([s for s in strategies if s.needs_goal]                  # the strategies the interest map chooses
+                   + [s for s in strategies if not s.needs_goal and s.in_regions])
         self.interest: InterestMap | None = None
-        if goal_strategies:
+        if offered:
             self.interest = InterestMap(
-                {s.name: s.cost for s in goal_strategies}, self.rng_select,
+                {s.name: s.cost for s in offered}, self.rng_select,
                 split_threshold=config["interest.split_threshold"], window=config["interest.window"],
                 candidate_cuts=config["interest.candidate_cuts"], p_interest=config["interest.p_interest"],
                 p_random=config["interest.p_random"], p_poor=config["interest.p_poor"],
                 poor_noise=config["interest.poor_noise"])
             for task in self.tasks:
                 self.interest.add_task(task, env.outcome_spaces[task].dim,
-                                       [s.name for s in goal_strategies if s.applies_to(task)])
+                                       [s.name for s in offered if s.applies_to(task)])
         self.hierarchy = Hierarchy(int(config.get("procedure.length", 2)))
-        self._goal_strategies = goal_strategies
+        self._offered = offered
         self._goalless = [s for s in strategies if not s.needs_goal]
-        self._reached = {s.name: [t for t in self.tasks if s.applies_to(t)] for s in goal_strategies}   # comp(w_r)
+        self._reached = {s.name: [t for t in self.tasks if s.applies_to(t)] for s in offered}   # comp(w_r)
         self._code = {s.name: kinds.index(s.kind) for s in strategies}
         self._teacher_code = {name: i for i, name in enumerate(self.memory.teacher_names)}
         self._task_code = {name: i for i, name in enumerate(self.memory.names)}
@@ -235,8 +235,8 @@ class Learner:
         if task not in self.tasks:
             self.tasks.append(task)
             self.interest.add_task(task, self.env.outcome_spaces[task].dim,
-                                   [s.name for s in self._goal_strategies if s.applies_to(task)])
-            for s in self._goal_strategies:
+                                   [s.name for s in self._offered if s.applies_to(task)])
+            for s in self._offered:
                 if s.applies_to(task):
                     self._reached[s.name].append(task)
 

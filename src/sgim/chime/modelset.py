@@ -29,7 +29,7 @@ import numpy as np
 from . import hierarchy
 from .data import ModelData, Transitions
 from .discovery import Analysis
-from .models import ACTIONS, ModelSpec, forward_errors, model_competence, start_name, started
+from .models import ACTIONS, ModelSpec, start_name, started
 from .params import Params
 from .planning import Actuator, Planner
 
