@@ -133,10 +133,9 @@ class NNIndex:
             parts_i.append(np.broadcast_to(np.arange(self.n_tree, self.n), d.shape))
         d = np.concatenate(parts_d, axis=1)
         i = np.concatenate(parts_i, axis=1)
-        order = np.argsort(d, axis=1, kind="stable")[:, :k]
-        d = np.take_along_axis(d, order, axis=1)
-        i = np.take_along_axis(i, order, axis=1)
-        return d, self.ids[i]
+        order = _first_k(d, k)
+        rows = np.arange(len(x))[:, None]
+        return d[rows, order], self.ids[i[rows, order]]
 
     def nearest(self, x: np.ndarray) -> tuple[float, int]:
         """The nearest point of one query ``x`` (dim,): ``(distance, id)``, ``(inf, -1)`` when empty.
@@ -209,3 +208,20 @@ class NNIndex:
         d, ids = d[order], self.ids[i[order]]
         self._last = (self.n, x.tobytes(), float(d[0]), int(ids[0]))
         return d, ids
+
+
+def _first_k(d: np.ndarray, k: int) -> np.ndarray:
+    """The columns of the k smallest entries of each row of ``d``, in the order of a stable sort (by value, then
+    column): ``argsort(d, kind="stable")[:, :k]``.  Large rows are first cut to their k smallest by a partition
+    (a stable sort of a few hundred columns costs about 4x more), the same answer unless a row ties at its k-th
+    value (then the full sort)."""
+    m, n = d.shape
+    if m * n < 2048 or k >= n:
+        return np.argsort(d, axis=1, kind="stable")[:, :k]
+    kth = np.partition(d, k - 1, axis=1)[:, k - 1: k]
+    keep = d <= kth
+    if np.count_nonzero(keep) != m * k:
+        return np.argsort(d, axis=1, kind="stable")[:, :k]
+    cols = np.nonzero(keep)[1].reshape(m, k)                   # increasing column in each row
+    rows = np.arange(m)[:, None]
+    return cols[rows, np.argsort(d[rows, cols], axis=1, kind="stable")]
