@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..memory.index import first_k
 from .models import local_linear, started
 
 CHECKED = 3   # direct candidates checked with a fit around themselves
@@ -219,16 +220,15 @@ def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list
         idx = idx[~np.isin(idx, [i for m, i in failed if m == model.id])]
     if not idx.size:
         return None
-    steps = sum(np.ceil(np.linalg.norm(gap[idx, sl], axis=1) / models.step_size(started(name)))
-                for name, sl in reach.items())
     best = None
     for t in targets:
-        order = np.argsort(np.linalg.norm(Y[idx] - t[None, :], axis=1), kind="stable")[: VIA * p.neighbours]
-        top = idx[order]
+        top = idx[first_k(np.linalg.norm(Y[idx] - t[None, :], axis=1)[None, :], VIA * p.neighbours)[0]]
+        steps = sum(np.ceil(np.linalg.norm(gap[top, sl], axis=1) / models.step_size(started(name)))
+                    for name, sl in reach.items())
         predicted = np.linalg.norm(Y[top] - y_star[None, :], axis=1) + data.fits(top, p.neighbours, p.ridge)["noise"]
         then = out.normalise(models.store.before[spec.output][data.rows[top]])
         away = np.nan_to_num(np.linalg.norm(then - out.normalise(now)[None, :], axis=1) / models.step_size(spec.output))
-        score = predicted * p.gamma ** (1.0 + steps[order] + away)
+        score = predicted * p.gamma ** (1.0 + steps + away)
         j = int(np.argmin(score))
         if best is None or score[j] < best.score:
             i = int(top[j])

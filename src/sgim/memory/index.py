@@ -133,7 +133,7 @@ class NNIndex:
             parts_i.append(np.broadcast_to(np.arange(self.n_tree, self.n), d.shape))
         d = np.concatenate(parts_d, axis=1)
         i = np.concatenate(parts_i, axis=1)
-        order = _first_k(d, k)
+        order = first_k(d, k)
         rows = np.arange(len(x))[:, None]
         return d[rows, order], self.ids[i[rows, order]]
 
@@ -210,18 +210,18 @@ class NNIndex:
         return d, ids
 
 
-def _first_k(d: np.ndarray, k: int) -> np.ndarray:
+def first_k(d: np.ndarray, k: int) -> np.ndarray:
     """The columns of the k smallest entries of each row of ``d``, in the order of a stable sort (by value, then
     column): ``argsort(d, kind="stable")[:, :k]``.  Large rows are first cut to their k smallest by a partition
-    (a stable sort of a few hundred columns costs about 4x more), the same answer unless a row ties at its k-th
-    value (then the full sort)."""
+    (a stable sort of a few hundred columns costs about 4x more): the entries below the k-th value, then the
+    first columns equal to it."""
     m, n = d.shape
     if m * n < 2048 or k >= n:
         return np.argsort(d, axis=1, kind="stable")[:, :k]
     kth = np.partition(d, k - 1, axis=1)[:, k - 1: k]
-    keep = d <= kth
-    if np.count_nonzero(keep) != m * k:
-        return np.argsort(d, axis=1, kind="stable")[:, :k]
+    less = d < kth
+    tie = d == kth
+    keep = less | (tie & (np.cumsum(tie, axis=1) <= k - np.count_nonzero(less, axis=1)[:, None]))
     cols = np.nonzero(keep)[1].reshape(m, k)                   # increasing column in each row
     rows = np.arange(m)[:, None]
     return cols[rows, np.argsort(d[rows, cols], axis=1, kind="stable")]
