@@ -153,3 +153,15 @@ def test_add_many_whole_builds_one_tree_over_every_point():
     assert whole.n_tree == late.n_tree == 400
     q = rng.random((5, 2))
     assert all(np.array_equal(a, b) for a, b in zip(whole.query(q, 3), late.query(q, 3)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(m=st.integers(1, 20), n=st.integers(1, 600), k=st.integers(1, 40), levels=st.sampled_from([0, 3, 50]),
+       seed=st.integers(0, 2**31))
+def test_first_k_is_the_stable_sort_ties_included(m, n, k, levels, seed):
+    from sgim.memory.index import first_k
+
+    rng = np.random.default_rng(seed)
+    d = rng.random((m, n)) if levels == 0 else rng.integers(0, levels, (m, n)).astype(float)   # many ties
+    k = min(k, n)
+    assert np.array_equal(first_k(d, k), np.argsort(d, axis=1, kind="stable")[:, :k])
