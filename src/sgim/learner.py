@@ -144,7 +144,10 @@ class Learner:
         self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, kinds,
                              procedure_length=int(config.get("procedure.length", 2)), contexts=env.context_spaces,
                              frames=env.context_frames, model_context=env.model_context,
-                             context_weight=float(config.get("context.weight", 1.0)))
+                             context_weight=float(config.get("context.weight", 1.0)), action_space=env.action_space,
+                             forward_points=int(config.get("context.forward_points", 0)),
+                             forward_step=bool(config.get("context.forward_step", False)),
+                             forward_ridge=float(config.get("context.ridge", 1e-3)))
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]
@@ -330,8 +333,9 @@ class Learner:
     # ----------------------------------------------------------------- inverse
     def best_actions(self, task: str, goals_u: np.ndarray, max_primitives: int | None = None):
         """Inverse model L_T at the action level: for each normalised goal, the known episode of least
-        cost d * gamma^n among its k nearest outcomes.  Returns (episode ids, costs, distances)."""
-        return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives, context=self.context)
+        cost d * gamma^n among its k nearest outcomes (in context, :meth:`Memory.best_compounds`).  Returns
+        (episode ids, costs, compound actions)."""
+        return self.memory.best_compounds(task, goals_u, self.k, self.gamma, max_primitives, context=self.context)
 
     def exploit_means(self, task: str, goals: np.ndarray, context: dict | None = None) -> list[Means | None]:
         """Test phase: for each raw goal of ``task``, the learner's best means, without noise; None when nothing

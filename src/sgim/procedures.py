@@ -84,20 +84,19 @@ class Resolver:
     def best_action(self, space: str, goal_u: np.ndarray, budget: int, credit: bool = False) -> Means | None:
         """The least-cost known compound action within ``budget`` primitives.  With ``credit``, ``procedure``
         is the procedure credited with that episode's outcome in ``space`` (:meth:`Memory.credit`)."""
-        ids, costs, _ = self.memory.best_means(space, goal_u, self.k, self.gamma, budget, context=self.context)
+        ids, costs, actions = self.memory.best_compounds(space, goal_u, self.k, self.gamma, budget, context=self.context)
         if ids[0] < 0:
             return None
         i = int(ids[0])
-        return Means(self.memory.compound(i), float(costs[0]), self.memory.credit(i, space) if credit else None,
-                     source=i)
+        return Means(actions[0], float(costs[0]), self.memory.credit(i, space) if credit else None, source=i)
 
     def best_actions(self, space: str, goals_u: np.ndarray, budget: int, context: dict | None = None) -> list[Means | None]:
         """:meth:`best_action` with credit for many goals at once (one batched NN query: the test phase), in
         ``context`` when given."""
-        ids, costs, _ = self.memory.best_means(space, np.atleast_2d(goals_u), self.k, self.gamma, budget, context=context)
-        return [None if i < 0 else Means(self.memory.compound(int(i)), float(c), self.memory.credit(int(i), space),
-                                         source=int(i))
-                for i, c in zip(ids, costs)]
+        ids, costs, actions = self.memory.best_compounds(space, np.atleast_2d(goals_u), self.k, self.gamma, budget,
+                                                         context=context)
+        return [None if i < 0 else Means(a, float(c), self.memory.credit(int(i), space), source=int(i))
+                for i, c, a in zip(ids, costs, actions)]
 
     def best_procedure(self, space: str, goal_u: np.ndarray,
                        spaces: tuple[str, ...] | None = None) -> tuple[Procedure, float] | None:

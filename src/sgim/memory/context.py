@@ -7,10 +7,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..spaces import OutcomeSpace
+from .forward import ForwardCheck
 from .index import NNIndex
 
 
-class ContextPoints:
+class ContextPoints(ForwardCheck):
     """The memory's context columns and contextual indexes (empty without context spaces)."""
 
     contexts: dict[str, OutcomeSpace] = {}   # class defaults: a checkpoint of a context-free memory has none
@@ -30,12 +31,20 @@ class ContextPoints:
             if self.changed[k][i]:
                 self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context),
                                                         self._context_point(k, context)]), i)
+        if self.forward_points:
+            self._forward_record(i)
 
     def _context_point(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
         """``w_c v_T(s) / sqrt(dim v_T)``: the context part of ``space``'s contextual index's point (NaN read as 0)."""
+        v = self.task_context(space, context)
+        return v * (self.context_weight / np.sqrt(max(1, v.size)))
+
+    def task_context(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
+        """v_T(s): the normalised context S_T of ``space`` at ``context`` (NaN read as 0)."""
         parts = [self.contexts[k].normalise(np.asarray(context[k], float)) for k in self.model_context[space]]
         v = np.concatenate(parts) if parts else np.empty(0)
-        return np.nan_to_num(v) * (self.context_weight / np.sqrt(max(1, v.size)))
+        v[np.isnan(v)] = 0.0
+        return v
 
     def _start(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray | float:
         """``u(w_0)``: ``space``'s normalised value at reset in its frame (``context_frames``), 0 without a frame."""
@@ -52,3 +61,34 @@ class ContextPoints:
         v = self._context_point(space, context)
         return np.concatenate([goals_u - self._start(space, context), np.broadcast_to(v, (len(goals_u), v.size))],
                               axis=1)
+
+    def best_compounds(self, space: str, goals_u: np.ndarray, k: int, gamma: float, max_primitives: int | None = None,
+                       context: dict | None = None) -> tuple[np.ndarray, np.ndarray, list]:
+        """:meth:`best_means` with each goal's compound action: ``(episode ids, costs, actions)`` (None where
+        the id is -1).  At ``context`` with the forward check (``forward_points``), the means of each goal is
+        the forward check's choice among the k nearest of the contextual index within the budget
+        (:mod:`sgim.memory.forward`), its action corrected by the step when ``forward_step``; otherwise the
+        recorded episode's action."""
+        if context is None or not self.contexts or not self.forward_points:
+            ids, costs, _ = self.best_means(space, goals_u, k, gamma, max_primitives, context=context)
+            return ids, costs, [None if i < 0 else self.compound(int(i)) for i in ids]
+        points = self.relative_goals(space, goals_u, context)
+        goals_u = np.atleast_2d(goals_u)
+        ids, costs, actions = np.full(len(points), -1), np.full(len(points), np.inf), [None] * len(points)
+        for j, point in enumerate(points):
+            found = self._candidates(space, point, k, max_primitives)
+            if found.size:
+                ids[j], costs[j], _, actions[j] = self.forward_choice(space, goals_u[j], found, gamma, context)
+        return ids, costs, actions
+
+    def _candidates(self, space: str, point: np.ndarray, k: int, max_primitives: int | None) -> np.ndarray:
+        """The ids of the (at most) k episodes nearest ``point`` in ``space``'s contextual index of at most
+        ``max_primitives`` primitives, searching past the k nearest (4k, 16k, ...) while none fits."""
+        index, kk = self.joint_index[space], k
+        while True:
+            ids = index.query(point, kk)[1][0]
+            if max_primitives is not None:
+                ids = ids[self.n_primitives[ids] <= max_primitives]
+            if ids.size or kk >= len(index):
+                return ids[:k]
+            kk *= 4

@@ -43,7 +43,9 @@ class Memory(ContextPoints):
     def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
                  strategies: list[str], capacity: int = 1024, procedure_length: int = 2,
                  contexts: dict[str, OutcomeSpace] | None = None, frames: dict[str, str] | None = None,
-                 model_context: dict[str, tuple[str, ...]] | None = None, context_weight: float = 1.0) -> None:
+                 model_context: dict[str, tuple[str, ...]] | None = None, context_weight: float = 1.0,
+                 action_space=None, forward_points: int = 0, forward_step: bool = False,
+                 forward_ridge: float = 1e-3) -> None:
         self.spaces = dict(spaces)
         self.names = list(spaces)
         self.strategy_names = list(strategies)
@@ -82,6 +84,10 @@ class Memory(ContextPoints):
             self.context = {k: np.full((cap, c.dim), np.nan) for k, c in contexts.items()}
             self.joint_index = {k: NNIndex(s.dim + sum(contexts[c].dim for c in self.model_context[k]))
                                 for k, s in spaces.items()}
+            if action_space is not None and forward_points:
+                self.action_space, self.forward_points = action_space, int(forward_points)
+                self.forward_step, self.forward_ridge = bool(forward_step), float(forward_ridge)
+                self.forward_data = {}
 
     def __len__(self) -> int:
         return self.n

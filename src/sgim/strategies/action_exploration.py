@@ -36,10 +36,9 @@ class ActionExploration(Strategy):
     def attempt(self, learner, task, goal, rng):
         space = learner.env.action_space
         if rng.random() >= self.random_rate:
-            ids, _, _ = learner.best_actions(task, goal, self.max_primitives)
+            ids, _, bases = learner.best_actions(task, goal, self.max_primitives)
             if ids[0] >= 0:
-                base = learner.memory.compound(int(ids[0]))
-                return Attempt(perturb(base, space, self.noise, rng), info={"from_episode": int(ids[0])})
+                return Attempt(perturb(bases[0], space, self.noise, rng), info={"from_episode": int(ids[0])})
         return Attempt(random_compound(space, 1, rng))
 
     def attempt_many(self, learner, tasks, goals, rng):
