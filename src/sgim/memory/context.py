@@ -31,8 +31,6 @@ class ContextPoints(ForwardCheck):
             if self.changed[k][i]:
                 self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context),
                                                         self._context_point(k, context)]), i)
-        if self.forward_points:
-            self._forward_record(i)
 
     def _context_point(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
         """``w_c v_T(s) / sqrt(dim v_T)``: the context part of ``space``'s contextual index's point (NaN read as 0)."""
@@ -72,13 +70,15 @@ class ContextPoints(ForwardCheck):
         if context is None or not self.contexts or not self.forward_points:
             ids, costs, _ = self.best_means(space, goals_u, k, gamma, max_primitives, context=context)
             return ids, costs, [None if i < 0 else self.compound(int(i)) for i in ids]
-        points = self.relative_goals(space, goals_u, context)
-        goals_u = np.atleast_2d(goals_u)
-        ids, costs, actions = np.full(len(points), -1), np.full(len(points), np.inf), [None] * len(points)
+        v, start = self.task_context(space, context), self._start(space, context)
+        goals = np.atleast_2d(goals_u) - start
+        points = np.concatenate([goals, np.broadcast_to(v * (self.context_weight / np.sqrt(max(1, v.size))),
+                                                        (len(goals), v.size))], axis=1)
+        ids, costs, actions = np.full(len(goals), -1), np.full(len(goals), np.inf), [None] * len(goals)
         for j, point in enumerate(points):
             found = self._candidates(space, point, k, max_primitives)
             if found.size:
-                ids[j], costs[j], _, actions[j] = self.forward_choice(space, goals_u[j], found, gamma, context)
+                ids[j], costs[j], _, actions[j] = self.forward_choice(space, goals[j], found, gamma, v)
         return ids, costs, actions
 
     def _candidates(self, space: str, point: np.ndarray, k: int, max_primitives: int | None) -> np.ndarray:

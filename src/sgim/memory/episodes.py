@@ -87,7 +87,7 @@ class Memory(ContextPoints):
             if action_space is not None and forward_points:
                 self.action_space, self.forward_points = action_space, int(forward_points)
                 self.forward_step, self.forward_ridge = bool(forward_step), float(forward_ridge)
-                self.forward_data = {}
+                self.forward_data, self.forward_upto = {}, {}
 
     def __len__(self) -> int:
         return self.n

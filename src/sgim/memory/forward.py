@@ -37,28 +37,33 @@ class ForwardData:
         self.y = np.empty((64, dim_y))
         self.sq = np.empty(64)                       # |x_n|^2
 
-    def add(self, x: np.ndarray, y: np.ndarray) -> None:
-        row = self.index.n
-        if row == len(self.y):
+    def add_many(self, x: np.ndarray, y: np.ndarray) -> None:
+        """Append the points ``x`` (m, d) and their displacements ``y`` (m, e)."""
+        row, m = self.index.n, len(x)
+        while row + m > len(self.y):
             self.y = np.concatenate([self.y, np.empty_like(self.y)])
             self.sq = np.concatenate([self.sq, np.empty_like(self.sq)])
-        self.y[row] = y
-        self.sq[row] = x @ x
-        self.index.add(x, row)
+        self.y[row: row + m] = y
+        self.sq[row: row + m] = np.einsum("mj,mj->m", x, x)
+        self.index.add_many(x, np.arange(row, row + m))
 
     def neighbours(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The rows of the k points nearest each row of ``x`` (m, d), in no particular order, and the distance to
         the farthest of them (m,): over every point at once up to :attr:`BRUTE` of them, else the index's tree
-        and the rest of its points."""
+        and the rest of its points (squared distances ``|x_n|^2 - 2 x.x_n + |x|^2``)."""
         index = self.index
         start = index.n_tree if index.tree is not None and index.n > self.BRUTE else 0
-        d2 = self.sq[start: index.n] - 2.0 * (x @ index.points[start: index.n].T) + np.einsum("mj,mj->m", x, x)[:, None]
-        rows = np.broadcast_to(np.arange(start, index.n), d2.shape)
-        if start:
+        xx = np.einsum("mj,mj->m", x, x)[:, None]
+        d2 = self.sq[start: index.n] - 2.0 * (x @ index.points[start: index.n].T)
+        if d2.shape[1] > k:
+            j = np.argpartition(d2, k - 1, axis=1)[:, :k]
+            d2, rows = np.take_along_axis(d2, j, axis=1) + xx, j + start
+        else:
+            d2, rows = d2 + xx, np.broadcast_to(np.arange(start, index.n), d2.shape)
+        if start:                                        # the tree's nearest, then the k nearest of both
             dt, it = index.tree.query(x, k=min(k, start))
             d2 = np.concatenate([np.reshape(dt, (len(x), -1)) ** 2, d2], axis=1)
             rows = np.concatenate([np.reshape(it, (len(x), -1)), rows], axis=1)
-        if d2.shape[1] > k:
             j = np.argpartition(d2, k - 1, axis=1)[:, :k]
             d2, rows = np.take_along_axis(d2, j, axis=1), np.take_along_axis(rows, j, axis=1)
         return rows, np.sqrt(np.maximum(d2.max(axis=1), 0.0))
@@ -72,21 +77,26 @@ class ForwardCheck:
     forward_ridge: float = 1e-3
     action_space = None
     forward_data: dict = {}          # (space, n primitives) -> ForwardData
+    forward_upto: dict = {}          # space -> episodes in its forward data
 
-    def _forward_record(self, i: int) -> None:
-        """Put episode ``i`` in each space's forward data at its number of primitives."""
-        n = int(self.n_primitives[i])
-        a = self.action_space.normalise(self.actions[i, :n]).reshape(-1)
-        v = {c: _finite(self.contexts[c].normalise(self.context[c][i])) for c in self._forward_contexts()}
-        for space, names in self.model_context.items():
-            x = np.concatenate([v[c] for c in names] + [a])
-            data = self.forward_data.get((space, n))
-            if data is None:
-                data = self.forward_data[(space, n)] = ForwardData(x.size, self.spaces[space].dim)
-            data.add(x, _finite(self._displacements(space, i)))
-
-    def _forward_contexts(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(c for names in self.model_context.values() for c in names))
+    def _forward_catch_up(self, space: str) -> None:
+        """Put the episodes recorded since ``space``'s last forward check in its forward data (by number of
+        primitives): the same data as if each had been put in at once, built in blocks."""
+        start = self.forward_upto.get(space, 0)
+        if start == self.n:
+            return
+        rows = np.arange(start, self.n)
+        v = [_finite(self.contexts[c].normalise(self.context[c][rows])) for c in self.model_context[space]]
+        y = _finite(self._displacements(space, rows))
+        lengths = self.n_primitives[rows]
+        for n in np.unique(lengths).tolist():
+            sel = lengths == n
+            a = self.action_space.normalise(self.actions[rows[sel], :n]).reshape(int(sel.sum()), -1)
+            x = np.concatenate([c[sel] for c in v] + [a], axis=1)
+            if (space, n) not in self.forward_data:
+                self.forward_data[(space, n)] = ForwardData(x.shape[1], y.shape[1])
+            self.forward_data[(space, n)].add_many(x, y[sel])
+        self.forward_upto[space] = self.n
 
     def _displacements(self, space: str, rows) -> np.ndarray:
         """``u(w) - u(w_0)`` of episodes ``rows`` in ``space``'s frame (NaN where it reported no outcome)."""
@@ -94,13 +104,14 @@ class ForwardCheck:
         frame = self.frames.get(space)
         return y if frame is None else y - self.spaces[space].normalise(self.context[frame][rows])
 
-    def forward_choice(self, space: str, goal_u: np.ndarray, ids: np.ndarray, gamma: float,
-                       context: dict) -> tuple[int, float, float, np.ndarray]:
-        """Among the candidate episodes ``ids`` for the normalised goal ``goal_u`` at ``context``, the one of
-        least predicted cost (module docstring): (episode id, cost, predicted distance, compound action)."""
-        y_goal = goal_u - self._start(space, context)
+    def forward_choice(self, space: str, y_goal: np.ndarray, ids: np.ndarray, gamma: float,
+                       v: np.ndarray) -> tuple[int, float, float, np.ndarray]:
+        """Among the candidate episodes ``ids`` for the goal displacement ``y_goal`` (normalised) in the task
+        context ``v`` (:meth:`task_context`), the one of least predicted cost (module docstring): (episode id,
+        cost, predicted distance, compound action)."""
+        self._forward_catch_up(space)
         lengths = self.n_primitives[ids]
-        a, d = self._checked(space, ids, lengths, self.task_context(space, context), y_goal)
+        a, d = self._checked(space, ids, lengths, v, y_goal)
         cost = d * gamma ** lengths
         j = int(np.argmin(cost))
         n = int(lengths[j])
@@ -114,27 +125,25 @@ class ForwardCheck:
         and columns, whose slopes the ridge holds at 0) to the longest."""
         m, p, top = len(ids), self.action_dim, int(lengths.max())
         a0 = self.action_space.normalise(self.actions[ids, :top]) * (np.arange(top) < lengths[:, None])[:, :, None]
-        a0 = a0.reshape(m, -1)
-        x = np.concatenate([np.broadcast_to(v, (m, v.size)), a0], axis=1)
-        ks = np.minimum([len(self.forward_data[(space, int(n))].index) for n in lengths],
-                        self.forward_points * (v.size + lengths * p + 1))
-        A = np.zeros((m, int(ks.max()), x.shape[1] + 1))
+        x = np.concatenate([np.broadcast_to(v, (m, v.size)), a0.reshape(m, -1)], axis=1)
+        groups = [(n, np.flatnonzero(lengths == n), self.forward_data[(space, n)]) for n in dict.fromkeys(lengths.tolist())]
+        ks = {n: min(len(data.index), self.forward_points * (v.size + n * p + 1)) for n, _, data in groups}
+        A = np.zeros((m, max(ks.values()), x.shape[1] + 1))
         Yn = np.zeros((m, A.shape[1], len(y_goal)))
-        radius = np.empty(m)
-        for n in dict.fromkeys(lengths.tolist()):
-            g = np.flatnonzero(lengths == n)
-            data, k, d = self.forward_data[(space, n)], int(ks[g[0]]), v.size + n * p
+        radius, sigma = np.empty(m), np.empty(m)
+        for n, g, data in groups:
+            k, d = ks[n], v.size + n * p
             rows, radius[g] = data.neighbours(x[g, :d], k)
             A[g, :k, 0] = 1.0
             A[g, :k, 1:d + 1] = data.index.points[rows] - x[g, None, :d]
             Yn[g, :k] = data.y[rows]
+            sigma[g] = 1.0 / (k - d - 1) if k > d + 1 else np.inf     # sigma^2 = rss / (K - d - 1)
         beta, rss = ridge_fit(A, Yn, self.forward_ridge)
-        q = v.size + lengths * p + 1
-        sigma = np.where(ks > q, np.sqrt(rss / ks * ks / np.maximum(ks - q, 1)), np.inf)
+        sigma = np.sqrt(rss * sigma)
         b, Ja = beta[:, 0, :], beta[:, 1 + v.size:, :]
         recorded = np.linalg.norm(y_goal - self._displacements(space, ids), axis=1)
         model = sigma < recorded                           # the fit is more precise than the record: it decides
-        a = a0
+        a = a0 = x[:, v.size:]
         if self.forward_step and model.any():
             a = np.where(model[:, None], self._step(a0, b, Ja, radius, y_goal), a0)
         y = b + (Ja.transpose(0, 2, 1) @ (a - a0)[:, :, None])[:, :, 0]
@@ -143,12 +152,11 @@ class ForwardCheck:
     def _step(self, a: np.ndarray, b: np.ndarray, Ja: np.ndarray, radius: np.ndarray, y_goal: np.ndarray) -> np.ndarray:
         """One damped least-squares step of the normalised actions ``a`` (m, q) toward ``y_goal`` under the fits
         (b, Ja), at most ``radius`` long, clipped to the unit box."""
-        r = y_goal - b                                                     # (m, e)
-        G = Ja.transpose(0, 2, 1) @ Ja + self.forward_ridge * np.eye(r.shape[1])[None]
-        delta = (Ja @ np.linalg.solve(G, r[:, :, None]))[:, :, 0]
-        norm = np.sqrt((delta ** 2).sum(axis=1))
-        delta *= np.minimum(1.0, radius / np.maximum(norm, 1e-300))[:, None]
-        return np.clip(a + delta, 0.0, 1.0)
+        r = (y_goal - b)[:, :, None]                                       # (m, e, 1)
+        G = Ja.transpose(0, 2, 1) @ Ja + self.forward_ridge * np.eye(r.shape[1])
+        delta = (Ja @ np.linalg.solve(G, r))[:, :, 0]
+        norm = np.sqrt(np.einsum("mq,mq->m", delta, delta))
+        return np.clip(a + delta * np.minimum(1.0, radius / np.maximum(norm, 1e-300))[:, None], 0.0, 1.0)
 
 
 def _finite(x: np.ndarray) -> np.ndarray:
