@@ -35,15 +35,18 @@ def _episodes(learner):
 
 @pytest.mark.parametrize("cls, algo", [(SimpleArm, "sagg-riac"), (ArmPenJoysticks, "im-pb")])
 def test_a_context_that_carries_nothing_changes_no_episode(cls, algo):
-    """The contextual path (joint index, context recorded, attempt after the reset) reduces to the plain one."""
+    """The contextual path (joint index, context recorded, attempt after the reset) reduces to the plain one
+    (the forward check, which also refines actions in a constant context, is off: tests/test_forward.py); without
+    context spaces the memory has no contextual path at all."""
     plain = make_learner(algo, cls(), seed=5).run(80)
-    ctx = make_learner(algo, constant_context(cls)(), seed=5).run(80)
+    ctx = make_learner(algo, constant_context(cls)(), seed=5, overrides={"context.forward_points": 0}).run(80)
     a, o = _episodes(plain)
     b, p = _episodes(ctx)
     np.testing.assert_array_equal(a, b)
     for k in o:
         np.testing.assert_array_equal(o[k], p[k])
     assert np.all(ctx.memory.context["light"][: ctx.memory.n] == 0.3) and not plain.memory.contexts
+    assert not plain.memory.forward_points and not plain.memory.forward_data
 
 
 def test_memory_finds_the_displacement_in_the_context_at_hand():
@@ -72,8 +75,9 @@ def _goals_from_their_starts(env, n=40):
 
 def test_the_relative_frame_reaches_goals_from_wherever_the_world_starts():
     goals = _goals_from_their_starts(Slide())
-    relative = make_learner("sagg-riac", Slide(frame=True), seed=2).run(300)
-    absolute = make_learner("sagg-riac", Slide(frame=False), seed=2).run(300)
+    lookup = {"context.forward_points": 0}       # the recorded outcomes alone (the forward check generalises too)
+    relative = make_learner("sagg-riac", Slide(frame=True), seed=2, overrides=lookup).run(300)
+    absolute = make_learner("sagg-riac", Slide(frame=False), seed=2, overrides=lookup).run(300)
     rel = evaluate(relative, goals, Slide(frame=True), success={"a": 0.02})["a"]
     ab = evaluate(absolute, goals, Slide(frame=False), success={"a": 0.02})["a"]
     assert rel.error < 0.5 * ab.error

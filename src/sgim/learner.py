@@ -147,7 +147,7 @@ class Learner:
                              context_weight=float(config.get("context.weight", 1.0)), action_space=env.action_space,
                              forward_points=int(config.get("context.forward_points", 0)),
                              forward_step=bool(config.get("context.forward_step", False)),
-                             forward_ridge=float(config.get("context.ridge", 1e-3)))
+                             forward_ridge=float(config.get("context.ridge", 1e-6)))
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]

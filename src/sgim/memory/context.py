@@ -34,7 +34,9 @@ class ContextPoints(ForwardCheck):
 
     def _context_point(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
         """``w_c v_T(s) / sqrt(dim v_T)``: the context part of ``space``'s contextual index's point (NaN read as 0)."""
-        v = self.task_context(space, context)
+        return self._weighted(self.task_context(space, context))
+
+    def _weighted(self, v: np.ndarray) -> np.ndarray:
         return v * (self.context_weight / np.sqrt(max(1, v.size)))
 
     def task_context(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
@@ -55,10 +57,11 @@ class ContextPoints(ForwardCheck):
 
     def relative_goals(self, space: str, goals_u: np.ndarray, context: dict[str, np.ndarray]) -> np.ndarray:
         """Normalised goals of ``space`` as points of its contextual index at ``context`` (m, dim + dim v)."""
-        goals_u = np.atleast_2d(goals_u)
-        v = self._context_point(space, context)
-        return np.concatenate([goals_u - self._start(space, context), np.broadcast_to(v, (len(goals_u), v.size))],
-                              axis=1)
+        return self._points(np.atleast_2d(goals_u) - self._start(space, context), self._context_point(space, context))
+
+    @staticmethod
+    def _points(displacements: np.ndarray, weighted: np.ndarray) -> np.ndarray:
+        return np.concatenate([displacements, np.broadcast_to(weighted, (len(displacements), weighted.size))], axis=1)
 
     def best_compounds(self, space: str, goals_u: np.ndarray, k: int, gamma: float, max_primitives: int | None = None,
                        context: dict | None = None) -> tuple[np.ndarray, np.ndarray, list]:
@@ -72,8 +75,7 @@ class ContextPoints(ForwardCheck):
             return ids, costs, [None if i < 0 else self.compound(int(i)) for i in ids]
         v, start = self.task_context(space, context), self._start(space, context)
         goals = np.atleast_2d(goals_u) - start
-        points = np.concatenate([goals, np.broadcast_to(v * (self.context_weight / np.sqrt(max(1, v.size))),
-                                                        (len(goals), v.size))], axis=1)
+        points = self._points(goals, self._weighted(v))
         ids, costs, actions = np.full(len(goals), -1), np.full(len(goals), np.inf), [None] * len(goals)
         for j, point in enumerate(points):
             found = self._candidates(space, point, k, max_primitives)

@@ -45,7 +45,7 @@ class Memory(ContextPoints):
                  contexts: dict[str, OutcomeSpace] | None = None, frames: dict[str, str] | None = None,
                  model_context: dict[str, tuple[str, ...]] | None = None, context_weight: float = 1.0,
                  action_space=None, forward_points: int = 0, forward_step: bool = False,
-                 forward_ridge: float = 1e-3) -> None:
+                 forward_ridge: float = 1e-6) -> None:
         self.spaces = dict(spaces)
         self.names = list(spaces)
         self.strategy_names = list(strategies)

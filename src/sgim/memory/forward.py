@@ -7,8 +7,11 @@ here is what a local forward model M_T of the task says.  For a candidate of n p
 d = dim x) and the ``r (d + 1)`` episodes of n primitives nearest x (every such episode, whether it changed the
 space or not), a ridge local linear fit (:func:`sgim.memory.regression.local_linear`) of the displacement
 ``y ~ b + J^T (x_n - x)`` predicts the candidate's displacement from here, b, with the noise
-``sigma = rms residual * sqrt(K / (K - d - 1))`` (K neighbours).  The fit decides for a candidate where it is
-more precise than the record, ``sigma < |y_g - y_recorded|``; then, with the correction step, the action moves
+``sigma = sqrt(rss / (K - d - 1))`` (K neighbours).  The fit decides for a candidate where its noise is below
+what it would change: the record's distance to the goal ``|y_g - y_rec|`` (it can do better), or the error of the
+record here as the fit sees it, less its own noise, ``|b - y_rec| - sigma`` (a record that does not transfer, a
+displacement a wall stopped); that is ``sigma < max(|y_g - y_rec|, |b - y_rec| / 2)``.  Then, with the
+correction step, the action moves
 by one damped least-squares step toward the goal's displacement y_g,
 ``delta = J_a (J_a^T J_a + lambda I)^-1 (y_g - b)`` (J_a the action rows of J, lambda the ridge), no longer
 than the distance to the farthest neighbour (where the fit has data), clipped to the action box, and the
@@ -74,7 +77,7 @@ class ForwardCheck:
 
     forward_points: int = 0          # r: a fit uses r (d + 1) episodes; 0: no forward check
     forward_step: bool = False
-    forward_ridge: float = 1e-3
+    forward_ridge: float = 1e-6
     action_space = None
     forward_data: dict = {}          # (space, n primitives) -> ForwardData
     forward_upto: dict = {}          # space -> episodes in its forward data
@@ -141,8 +144,10 @@ class ForwardCheck:
         beta, rss = ridge_fit(A, Yn, self.forward_ridge)
         sigma = np.sqrt(rss * sigma)
         b, Ja = beta[:, 0, :], beta[:, 1 + v.size:, :]
-        recorded = np.linalg.norm(y_goal - self._displacements(space, ids), axis=1)
-        model = sigma < recorded                           # the fit is more precise than the record: it decides
+        y_rec = self._displacements(space, ids)
+        recorded = np.linalg.norm(y_goal - y_rec, axis=1)
+        # the fit decides where its noise is below what it would change (module docstring)
+        model = sigma < np.maximum(recorded, 0.5 * np.linalg.norm(b - y_rec, axis=1))
         a = a0 = x[:, v.size:]
         if self.forward_step and model.any():
             a = np.where(model[:, None], self._step(a0, b, Ja, radius, y_goal), a0)
