@@ -127,32 +127,52 @@ class ForwardCheck:
         distances.  The fits of every length are solved at once: each design padded with zeros (absent points
         and columns, whose slopes the ridge holds at 0) to the longest."""
         m, p, top = len(ids), self.action_dim, int(lengths.max())
-        a0 = self.action_space.normalise(self.actions[ids, :top]) * (np.arange(top) < lengths[:, None])[:, :, None]
-        x = np.concatenate([np.broadcast_to(v, (m, v.size)), a0.reshape(m, -1)], axis=1)
+        a0 = self.action_space.normalise(self.actions[ids, :top])
+        if top > lengths.min():
+            a0 *= (np.arange(top) < lengths[:, None])[:, :, None]
+        x = np.empty((m, v.size + top * p))
+        x[:, :v.size] = v
+        x[:, v.size:] = a0.reshape(m, -1)
+        A, Yn, radius, dof = self._designs(space, lengths, x, v.size)
+        beta, rss = ridge_fit(A, Yn, self.forward_ridge)
+        sigma = np.where(dof > 0, np.sqrt(rss / np.maximum(dof, 1)), np.inf)       # sigma^2 = rss / (K - d - 1)
+        b, Ja = beta[:, 0, :], beta[:, 1 + v.size:, :]
+        y_rec = self._displacements(space, ids)
+        recorded = np.sqrt(((y_goal - y_rec) ** 2).sum(axis=1))
+        # the fit decides where its noise is below what it would change (module docstring)
+        model = sigma < np.maximum(recorded, 0.5 * np.sqrt(((b - y_rec) ** 2).sum(axis=1)))
+        a0 = x[:, v.size:]
+        if not (self.forward_step and model.any()):
+            return a0, np.where(model, np.sqrt(((y_goal - b) ** 2).sum(axis=1) + sigma ** 2), recorded)
+        a = np.where(model[:, None], self._step(a0, b, Ja, radius, y_goal), a0)
+        y = b + (Ja.transpose(0, 2, 1) @ (a - a0)[:, :, None])[:, :, 0]
+        return a, np.where(model, np.sqrt(((y_goal - y) ** 2).sum(axis=1) + sigma ** 2), recorded)
+
+    def _designs(self, space: str, lengths: np.ndarray, x: np.ndarray, c: int):
+        """The local designs ``[1, x_n - x]`` (m, K, 1 + dim x) of the candidates at the rows ``x`` = [v, a]
+        (dim v = c; a padded with zeros past each candidate's length), their neighbours' displacements (m, K, e),
+        the radius of each neighbourhood and the fit's degrees of freedom K - d - 1 (each length's own K and d)."""
+        p, m = self.action_dim, len(x)
         groups = [(n, np.flatnonzero(lengths == n), self.forward_data[(space, n)]) for n in dict.fromkeys(lengths.tolist())]
-        ks = {n: min(len(data.index), self.forward_points * (v.size + n * p + 1)) for n, _, data in groups}
-        A = np.zeros((m, max(ks.values()), x.shape[1] + 1))
-        Yn = np.zeros((m, A.shape[1], len(y_goal)))
-        radius, sigma = np.empty(m), np.empty(m)
-        for n, g, data in groups:
-            k, d = ks[n], v.size + n * p
+        ks = [min(len(data.index), self.forward_points * (c + n * p + 1)) for n, _, data in groups]
+        if len(groups) == 1:                                   # one length: no padding
+            data, k = groups[0][2], ks[0]
+            rows, radius = data.neighbours(x, k)
+            A = np.empty((m, k, x.shape[1] + 1))
+            A[:, :, 0] = 1.0
+            np.subtract(data.index.points[rows], x[:, None, :], out=A[:, :, 1:])
+            return A, data.y[rows], radius, np.full(m, k - x.shape[1] - 1)
+        A = np.zeros((m, max(ks), x.shape[1] + 1))
+        Yn = np.zeros((m, A.shape[1], groups[0][2].y.shape[1]))
+        radius, dof = np.empty(m), np.empty(m)
+        for (n, g, data), k in zip(groups, ks):
+            d = c + n * p
             rows, radius[g] = data.neighbours(x[g, :d], k)
             A[g, :k, 0] = 1.0
             A[g, :k, 1:d + 1] = data.index.points[rows] - x[g, None, :d]
             Yn[g, :k] = data.y[rows]
-            sigma[g] = 1.0 / (k - d - 1) if k > d + 1 else np.inf     # sigma^2 = rss / (K - d - 1)
-        beta, rss = ridge_fit(A, Yn, self.forward_ridge)
-        sigma = np.sqrt(rss * sigma)
-        b, Ja = beta[:, 0, :], beta[:, 1 + v.size:, :]
-        y_rec = self._displacements(space, ids)
-        recorded = np.linalg.norm(y_goal - y_rec, axis=1)
-        # the fit decides where its noise is below what it would change (module docstring)
-        model = sigma < np.maximum(recorded, 0.5 * np.linalg.norm(b - y_rec, axis=1))
-        a = a0 = x[:, v.size:]
-        if self.forward_step and model.any():
-            a = np.where(model[:, None], self._step(a0, b, Ja, radius, y_goal), a0)
-        y = b + (Ja.transpose(0, 2, 1) @ (a - a0)[:, :, None])[:, :, 0]
-        return a, np.where(model, np.sqrt(((y_goal - y) ** 2).sum(axis=1) + sigma ** 2), recorded)
+            dof[g] = k - d - 1
+        return A, Yn, radius, dof
 
     def _step(self, a: np.ndarray, b: np.ndarray, Ja: np.ndarray, radius: np.ndarray, y_goal: np.ndarray) -> np.ndarray:
         """One damped least-squares step of the normalised actions ``a`` (m, q) toward ``y_goal`` under the fits
