@@ -1,24 +1,30 @@
 """Learning in context (issue 18): the static algorithms on worlds that do not start the same way twice.
 
-    python benchmarks/context.py --jobs 2                     # this checkout ("after")
-    PYTHONPATH=<a checkout of main>/src python benchmarks/context.py --tag before --jobs 2
+    python benchmarks/context.py --parts mobile,ablation,pusher --jobs 1      # this checkout ("after")
+    PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile --jobs 1
     python benchmarks/context.py --report                     # benchmarks/results/context.md from both
 
-Three parts, every run in its own process with a fixed seed, results cached as
+``<before>`` is a checkout of the code before issue 18 (138401f, the first parent of its merge).  Four parts,
+every run in its own process with a fixed seed, results cached as
 benchmarks/runs/context/<tag>/<part>/<name>/seed-<s>.json (delete to start over):
 
-* ``mobile-push`` (Setup3, its world persisting over 10 resets): SAGG-RIAC and IM-PB, 5 seeds x 3,000
+* ``mobile`` (Setup3, its world persisting over 10 resets): SAGG-RIAC, IM-PB and Random, 5 seeds x 3,000
   episodes, tested on the shipped goals (goal i from ``reset(seed=i)``, a fresh world); also with
   ``env.reset_every=1`` (every episode from the centre: the reference).  Training CPU time per episode.
-  (SGIM-PB needs teachers, and mobile-push declares none.)
-* ``gym-pusher``: IM-PB, 3 seeds x 5,000 episodes, on the pinned world (the preset) and on a randomised one
-  (``env.world_seed=none``, ``env.bounds="auto"``: the bounds of a randomised world), each on its own test
-  goals (random exploration; the randomised world's from each goal's own start seed); raw object error (m),
-  the share within 5 cm and within 1 cm, and the error of doing nothing (each goal from its start).
+  (SGIM-PB and SGIM-ACTS need teachers, and mobile-push declares none.)
+* ``ablation`` (after only): the same runs with the contextual inverse model's forward check off
+  (``context.forward_points=0``: the joint lookup alone) and without its correction step
+  (``context.forward_step=false``).
+* ``pusher``: IM-PB, 3 seeds x 5,000 episodes, on the pinned world (the preset), on a randomised one
+  (``env.world_seed=none``, ``env.bounds="auto"``: the bounds of a randomised world) and on the randomised one
+  with the lookup alone, each on its own test goals (random exploration; the randomised world's from each
+  goal's own start seed); raw object error (m), the share within 5 cm and within 1 cm, and the error of doing
+  nothing (each goal from its start).
 * ``speed``: training CPU time per episode on Setup1 (arm-pen-joysticks) and mobile-push, SAGG-RIAC and IM-PB,
   3 repeats of 2,000 episodes, seed 0 (run "before" and "after" side by side, so that both see the same load).
 
-The report compares "after" with "before" (one-sided Mann-Whitney U: after lower) where both exist.
+The report compares "after" with "before" (one-sided Mann-Whitney U: after lower) where both exist, and the
+default with the lookup alone.
 """
 
 from __future__ import annotations
@@ -35,8 +41,12 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE / "runs" / "context"
-MOBILE = [("sagg-riac", {}), ("im-pb", {}), ("sagg-riac", {"env.reset_every": 1}), ("im-pb", {"env.reset_every": 1})]
-PUSHER = [("pinned", {}), ("randomised", {"env.world_seed": None, "env.bounds": "auto"})]
+MOBILE = [("sagg-riac", {}), ("im-pb", {}), ("random", {}), ("sagg-riac", {"env.reset_every": 1}),
+          ("im-pb", {"env.reset_every": 1})]
+ABLATION = [(a, o) for a in ("sagg-riac", "im-pb", "random")            # the forward check off, then its step off
+            for o in ({"context.forward_points": 0}, {"context.forward_step": False})]
+RANDOMISED = {"env.world_seed": None, "env.bounds": "auto"}
+PUSHER = [("pinned", {}), ("randomised", RANDOMISED), ("randomised-lookup", {**RANDOMISED, "context.forward_points": 0})]
 SUCCESS = (0.05, 0.01)
 
 
@@ -111,8 +121,10 @@ def run(tag: str, jobs: int, parts: list[str]) -> None:
     todo = []
     if "mobile" in parts:
         todo += [(job_mobile, (a, o, s, 3000), f"mobile/{label(a, o)}/seed-{s}") for a, o in MOBILE for s in range(5)]
+    if "ablation" in parts:
+        todo += [(job_mobile, (a, o, s, 3000), f"mobile/{label(a, o)}/seed-{s}") for a, o in ABLATION for s in range(5)]
     if "pusher" in parts:
-        todo += [(job_pusher, (n, o, s, 5000), f"pusher/{n}/seed-{s}") for n, o in PUSHER for s in range(3)]
+        todo += [(job_pusher, (n, dict(o), s, 5000), f"pusher/{n}/seed-{s}") for n, o in PUSHER for s in range(3)]
     if "speed" in parts:
         todo += [(job_speed, (a, r, 2000, "arm-pen-joysticks"), f"speed/{a}/repeat-{r}") for r in range(3)
                  for a in ("sagg-riac", "im-pb")]
@@ -157,6 +169,25 @@ def _speed_rows(part: str, env: str) -> list[str]:
     return lines
 
 
+def _ablation_rows(after: dict) -> list[str]:
+    """The forward check's share: the default against the check without its step and the lookup alone."""
+    from scipy.stats import mannwhitneyu
+
+    lines = ["## mobile-push: what the forward check does (robot and cylinder1_rel error, 5 seeds, 3,000 episodes)", "",
+             "| algorithm | forward check + step (default) | check, no step | lookup alone (context.forward_points=0) | "
+             "default < lookup (p) | cylinder1_rel: default | no step | lookup |", "|---|---|---|---|---|---|---|---|"]
+    for algo in dict.fromkeys(a for a, _ in ABLATION):
+        runs = [after.get(n, []) for n in (algo, label(algo, ABLATION[1][1]), label(algo, ABLATION[0][1]))]
+        if not all(runs):
+            continue
+        robot = [[r["error"]["robot"] for r in rs] for rs in runs]
+        rel = [[r["error"]["cylinder1_rel"] for r in rs] for rs in runs]
+        p = mannwhitneyu(robot[0], robot[2], alternative="less").pvalue
+        lines.append(f"| {algo} | {ms(robot[0])} | {ms(robot[1])} | {ms(robot[2])} | {p:.4f} | "
+                     + " | ".join(ms(x) for x in rel) + " |")
+    return lines + [""]
+
+
 def report(command: str) -> None:
     from scipy.stats import mannwhitneyu
 
@@ -164,12 +195,12 @@ def report(command: str) -> None:
     from report import machine, write_results
 
     lines = ["# Learning in context (issue 18)", "", f"Command: `{command}` (see the script's docstring; `before` ran "
-             "the same script on main's code through PYTHONPATH)", "", f"Machine: {machine()}", ""]
+             "the same script on the code before issue 18, 138401f, through PYTHONPATH)", "", f"Machine: {machine()}", ""]
     after, before = load("after", "mobile"), load("before", "mobile")
     lines += ["## mobile-push, persistent world: final test error (normalised, mean +- sem over 5 seeds, 3,000 episodes)", "",
               "| algorithm | variant | robot before | robot after | after < before (p) | cylinder1_rel before | cylinder1_rel after | cylinder1 after | robot: seeds below 0.06 |",
               "|---|---|---|---|---|---|---|---|---|"]
-    for name in after:
+    for name in [label(a, o) for a, o in MOBILE if label(a, o) in after]:
         a = after[name]
         b = before.get(name, [])
         robot_a = [r["error"]["robot"] for r in a]
@@ -182,11 +213,10 @@ def report(command: str) -> None:
                      f"{sum(x < 0.06 for x in robot_a)} of {len(robot_a)} |")
     lines += ["", "Per seed, robot error after: " + "; ".join(
         f"{n}: " + ", ".join(f"{r['error']['robot']:.4f}" for r in sorted(v, key=lambda r: r["seed"])) for n, v in after.items()), ""]
+    lines += _ablation_rows(after)
     lines += ["## Training CPU time per episode (ms; process time of each worker, 1-minute load at its start and end)", "",
               "| setup | algorithm | before | after | ratio | load (after runs) |", "|---|---|---|---|---|---|"]
-    for name in after:
-        if "," in name:
-            continue
+    for name in [label(a, o) for a, o in MOBILE if not o and label(a, o) in after]:
         ca = [r["cpu_ms_per_episode"] for r in after[name]]
         cb = [r["cpu_ms_per_episode"] for r in before.get(name, [])]
         loads = [x for r in after[name] for x in r["load"]]
@@ -205,8 +235,10 @@ def report(command: str) -> None:
                          f"{np.mean([r['stay_raw']['object'] for r in rs]):.4f} | {ms([r['error_raw']['fingertip'] for r in rs])} | "
                          f"{np.mean([r['test_primitives']['object'] for r in rs]):.2f} | {np.mean([r['cpu_ms_per_episode'] for r in rs]):.2f} |")
         if "pinned" in pa and "randomised" in pa:
-            ratio = np.mean([r["error_raw"]["object"] for r in pa["randomised"]]) / np.mean([r["error_raw"]["object"] for r in pa["pinned"]])
-            lines += ["", f"Randomised / pinned object error (raw): {ratio:.2f}; the two worlds have their own test goals "
+            pinned = np.mean([r["error_raw"]["object"] for r in pa["pinned"]])
+            ratios = ", ".join(f"{n} {np.mean([r['error_raw']['object'] for r in rs]) / pinned:.2f}"
+                               for n, rs in pa.items() if n != "pinned")
+            lines += ["", f"Randomised / pinned object error (raw): {ratios}; the two worlds have their own test goals "
                       "and bounds, so the raw errors (m) are what compares."]
     write_results(HERE / "results" / "context.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
@@ -220,9 +252,9 @@ def main() -> None:
     parser.add_argument("--report", action="store_true")
     a = parser.parse_args()
     if a.report:
-        report("PYTHONPATH=<main>/src python benchmarks/context.py --tag before --parts mobile --jobs 1; "
-               "python benchmarks/context.py --parts mobile --jobs 1; python benchmarks/context.py --parts pusher --jobs 2; "
-               "python benchmarks/context.py --parts speed --jobs 1 and, at the same time, PYTHONPATH=<main>/src "
+        report("PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile --jobs 1; "
+               "python benchmarks/context.py --parts mobile,ablation --jobs 1; python benchmarks/context.py --parts pusher "
+               "--jobs 1; python benchmarks/context.py --parts speed --jobs 1 and, at the same time, PYTHONPATH=<before>/src "
                "python benchmarks/context.py --tag before --parts speed --jobs 1; python benchmarks/context.py --report")
     else:
         run(a.tag, a.jobs, a.parts.split(","))

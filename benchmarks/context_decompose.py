@@ -2,12 +2,17 @@
 
     python benchmarks/context_decompose.py mobile sagg-riac 10 1.0     # algorithm, env.reset_every, context.weight
     python benchmarks/context_decompose.py pusher                      # IM-PB, gym-pusher with a randomised start
+    python benchmarks/context_decompose.py forward                     # the forward model's own error (below)
 
 Seed 0, 3,000 episodes (mobile-push) or 5,000 (gym-pusher). For each test goal of the space: the episode whose
 compound action the learner replays, and in the space's relative frame (displacements from the start):
 the test error, how far that episode's recorded displacement is from the goal's (what the memory knows), how far
 replaying it from the test's start lands from what it recorded (whether it transfers), and how far that
-episode's start was from the test's.  Printed, not written: the numbers are quoted in the results file.
+episode's start was from the test's.  ``forward``: how well the contextual forward model predicts, per space
+and number of primitives, each of 300 episodes that moved the space from its r (d + 1) nearest others in
+(S_T, action) (leave-one-out, r = context.forward_points), against the nearest other's displacement and
+against predicting no displacement (IM-PB, seed 0: gym-pusher's object and fingertip, randomised start, 5,000
+episodes; mobile-push's robot, 3,000).  Printed, not written: the numbers are quoted in the results file.
 """
 
 from __future__ import annotations
@@ -76,8 +81,47 @@ def pusher() -> None:
           f"{m.context['object_start'][:n].std(axis=0).round(3)}")
 
 
+def leave_one_out(memory, space: str, r: int, rng) -> None:
+    """The forward model's leave-one-out error on episodes that moved ``space`` (normalised units)."""
+    from sgim.memory.regression import local_linear
+
+    memory._forward_catch_up(space)
+    for n in range(1, memory.max_primitives + 1):
+        data = memory.forward_data.get((space, n))
+        if data is None or len(data.index) < 50:
+            continue
+        X, Y = data.index.points[: len(data.index)], data.y[: len(data.index)]
+        moved = np.flatnonzero(np.linalg.norm(Y, axis=1) > 0.01)
+        test = rng.choice(moved, min(300, moved.size), replace=False)
+        k = r * (X.shape[1] + 1)
+        d = np.linalg.norm(X[test][:, None] - X[None], axis=2)
+        d[np.arange(test.size), test] = np.inf                     # each without itself
+        nn = np.argsort(d, axis=1)[:, :k]
+        b = local_linear(X, Y, X[test], nn, memory.forward_ridge)[0]
+        err = lambda pred: np.linalg.norm(pred - Y[test], axis=1).mean()   # noqa: E731
+        print(f"  {space}, {n} primitive(s): {len(X)} episodes, d = {X.shape[1]}, K = {k}: local linear "
+              f"{err(b):.4f}, nearest other {err(Y[nn[:, 0]]):.4f}, no displacement {err(0.0):.4f}")
+
+
+def forward() -> None:
+    from sgim import make_learner
+    from sgim.algorithms import build_learner, make_env_from, resolve_config
+
+    rng = np.random.default_rng(0)
+    config = resolve_config("gym-pusher", "im-pb", {"env.world_seed": None, "env.bounds": "auto"})
+    learner = build_learner("im-pb", make_env_from("gym-pusher", config), config, 0).run(5000)
+    print("gym-pusher, randomised start, IM-PB seed 0, 5,000 episodes:")
+    for k in ("object", "fingertip"):
+        leave_one_out(learner.memory, k, learner.memory.forward_points, rng)
+    learner = make_learner("im-pb", "mobile-push", seed=0).run(3000)
+    print("mobile-push, IM-PB seed 0, 3,000 episodes:")
+    leave_one_out(learner.memory, "robot", learner.memory.forward_points, rng)
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "mobile":
         mobile(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))
+    elif sys.argv[1] == "forward":
+        forward()
     else:
         pusher()

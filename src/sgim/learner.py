@@ -118,6 +118,18 @@ class StaticTasks:
         return [None if m is None else m.actions for m in self.exploit_means(learner, task, goals)]
 
 
+def _memory(env: Environment, config: dict, max_primitives: int, kinds: list[str]) -> Memory:
+    """The episodic memory of a learner on ``env`` (its context spaces, frames and S_T; the contextual inverse
+    model's ``context.*`` keys)."""
+    return Memory(env.outcome_spaces, env.action_space.dim, max_primitives, kinds,
+                  procedure_length=int(config.get("procedure.length", 2)), contexts=env.context_spaces,
+                  frames=env.context_frames, model_context=env.model_context,
+                  context_weight=float(config.get("context.weight", 1.0)), action_space=env.action_space,
+                  forward_points=int(config.get("context.forward_points", 2)),
+                  forward_step=bool(config.get("context.forward_step", True)),
+                  forward_ridge=float(config.get("context.ridge", 1e-6)))
+
+
 class Learner:
     """Runs Alg. 1 on ``env`` with ``strategies`` over the task set ``tasks`` (default: every outcome space)."""
 
@@ -141,13 +153,7 @@ class Learner:
         env.reset(seed=int(ss[2].generate_state(1)[0]))
         self.max_primitives = int(config["explore.max_primitives"])
         kinds = list(dict.fromkeys(s.kind for s in strategies))
-        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, kinds,
-                             procedure_length=int(config.get("procedure.length", 2)), contexts=env.context_spaces,
-                             frames=env.context_frames, model_context=env.model_context,
-                             context_weight=float(config.get("context.weight", 1.0)), action_space=env.action_space,
-                             forward_points=int(config.get("context.forward_points", 0)),
-                             forward_step=bool(config.get("context.forward_step", False)),
-                             forward_ridge=float(config.get("context.ridge", 1e-6)))
+        self.memory = _memory(env, config, self.max_primitives, kinds)
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         goal_strategies = [s for s in strategies if s.needs_goal]

@@ -27,10 +27,14 @@ class ContextPoints(ForwardCheck):
             raise ValueError("an environment with context spaces: every episode records its context")
         for k in self.contexts:
             self.context[k][i] = context[k]
+        normalised: dict[str, np.ndarray] = {}
         for k in self.spaces:
             if self.changed[k][i]:
+                for c in self.model_context[k]:
+                    if c not in normalised:
+                        normalised[c] = self.contexts[c].normalise(np.asarray(context[c], float))
                 self.joint_index[k].add(np.concatenate([self._displacement(k, self.outcomes[k][i], context),
-                                                        self._context_point(k, context)]), i)
+                                                        self._weighted(self.task_context(k, normalised, True))]), i)
 
     def _context_point(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
         """``w_c v_T(s) / sqrt(dim v_T)``: the context part of ``space``'s contextual index's point (NaN read as 0)."""
@@ -39,9 +43,11 @@ class ContextPoints(ForwardCheck):
     def _weighted(self, v: np.ndarray) -> np.ndarray:
         return v * (self.context_weight / np.sqrt(max(1, v.size)))
 
-    def task_context(self, space: str, context: dict[str, np.ndarray]) -> np.ndarray:
-        """v_T(s): the normalised context S_T of ``space`` at ``context`` (NaN read as 0)."""
-        parts = [self.contexts[k].normalise(np.asarray(context[k], float)) for k in self.model_context[space]]
+    def task_context(self, space: str, context: dict[str, np.ndarray], normalised: bool = False) -> np.ndarray:
+        """v_T(s): the normalised context S_T of ``space`` at ``context`` (NaN read as 0; ``normalised``: the
+        context's spaces are normalised already)."""
+        parts = [context[k] if normalised else self.contexts[k].normalise(np.asarray(context[k], float))
+                 for k in self.model_context[space]]
         v = np.concatenate(parts) if parts else np.empty(0)
         v[np.isnan(v)] = 0.0
         return v

@@ -23,8 +23,12 @@ Context (the task's S_T, paper section 3)
     default) and ``w_c`` the weight ``context.weight``.  A query for goal u_g in context s
     asks for ``[u_g - u(w_0), w_c v_T(s) / sqrt(dim v_T)]``: the episodes whose displacement
     is near the goal's and whose context is near, at the joint distance
-    ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  Without
-    context spaces nothing of this exists and every query is the one above.
+    ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  What each
+    such episode did was recorded where it started: :meth:`best_compounds` checks each of the k
+    candidates with a local linear forward model of the task over (S_T, action) in the context at
+    hand, correcting its action by one least-squares step toward the goal where the fit is more
+    precise than the record (:mod:`sgim.memory.forward`).  Without context spaces nothing of this
+    exists and every query is the one above.
 """
 
 from __future__ import annotations

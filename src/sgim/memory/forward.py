@@ -4,19 +4,20 @@ The joint nearest-neighbour query gives the k episodes whose displacement was ne
 context was near.  What each of them did was recorded where it started; whether its action does the same from
 here is what a local forward model M_T of the task says.  For a candidate of n primitives, ``x = [v_T(s), a]``
 (the normalised task context S_T at hand and the candidate's action normalised to the unit box, flattened;
-d = dim x) and the ``r (d + 1)`` episodes of n primitives nearest x (every such episode, whether it changed the
-space or not), a ridge local linear fit (:func:`sgim.memory.regression.local_linear`) of the displacement
-``y ~ b + J^T (x_n - x)`` predicts the candidate's displacement from here, b, with the noise
-``sigma = sqrt(rss / (K - d - 1))`` (K neighbours).  The fit decides for a candidate where its noise is below
-what it would change: the record's distance to the goal ``|y_g - y_rec|`` (it can do better), or the error of the
-record here as the fit sees it, less its own noise, ``|b - y_rec| - sigma`` (a record that does not transfer, a
-displacement a wall stopped); that is ``sigma < max(|y_g - y_rec|, |b - y_rec| / 2)``.  Then, with the
-correction step, the action moves
-by one damped least-squares step toward the goal's displacement y_g,
-``delta = J_a (J_a^T J_a + lambda I)^-1 (y_g - b)`` (J_a the action rows of J, lambda the ridge), no longer
-than the distance to the farthest neighbour (where the fit has data), clipped to the action box, and the
-candidate's predicted distance is ``sqrt(|y_g - b - J_a^T delta|^2 + sigma^2)``; elsewhere its recorded
-distance stands, and its action is replayed.  The means of the goal is the candidate of least predicted cost
+d = dim x) and the K = ``r (d + 1)`` episodes of n primitives nearest x (``context.forward_points`` = r; every
+such episode, whether it changed the space or not), a ridge local linear fit
+(:func:`sgim.memory.regression.local_linear`) of the displacement ``y ~ b + J^T (x_n - x)`` predicts the
+candidate's displacement from here, b, with the noise ``sigma = sqrt(rss / (K - d - 1))``.
+
+The fit decides for a candidate where its noise is below what it would change: the record's distance to the
+goal ``|y_g - y_rec|`` (the fit can do better), or the record's error here as the fit sees it less its own
+noise, ``|b - y_rec| - sigma`` (a record that does not transfer: a displacement a wall stopped); that is
+``sigma < max(|y_g - y_rec|, |b - y_rec| / 2)``.  Then, with the correction step (``context.forward_step``),
+the action moves by one damped least-squares step toward the goal's displacement y_g,
+``delta = J_a (J_a^T J_a + lambda I)^-1 (y_g - b)`` (J_a the action rows of J, lambda = ``context.ridge``), no
+longer than the distance to the farthest neighbour (where the fit has data), clipped to the action box; the
+candidate's predicted distance is ``sqrt(|y_g - b - J_a^T delta|^2 + sigma^2)``.  Elsewhere its recorded
+distance stands and its action is replayed.  The means of the goal is the candidate of least predicted cost
 ``distance * gamma^n``.
 """
 
@@ -89,16 +90,17 @@ class ForwardCheck:
         if start == self.n:
             return
         rows = np.arange(start, self.n)
-        v = [_finite(self.contexts[c].normalise(self.context[c][rows])) for c in self.model_context[space]]
-        y = _finite(self._displacements(space, rows))
+        parts = [self.contexts[c].normalise(self.context[c][rows]) for c in self.model_context[space]]
         lengths = self.n_primitives[rows]
-        for n in np.unique(lengths).tolist():
-            sel = lengths == n
-            a = self.action_space.normalise(self.actions[rows[sel], :n]).reshape(int(sel.sum()), -1)
-            x = np.concatenate([c[sel] for c in v] + [a], axis=1)
-            if (space, n) not in self.forward_data:
-                self.forward_data[(space, n)] = ForwardData(x.shape[1], y.shape[1])
-            self.forward_data[(space, n)].add_many(x, y[sel])
+        y = _finite(self._displacements(space, rows))
+        for n in dict.fromkeys(lengths.tolist()):
+            sel = rows if len(rows) == 1 else rows[lengths == n]
+            a = self.action_space.normalise(self.actions[sel, :n]).reshape(len(sel), -1)
+            x = _finite(np.concatenate([c if len(rows) == 1 else c[lengths == n] for c in parts] + [a], axis=1))
+            data = self.forward_data.get((space, n))
+            if data is None:
+                data = self.forward_data[(space, n)] = ForwardData(x.shape[1], y.shape[1])
+            data.add_many(x, y if len(rows) == 1 else y[lengths == n])
         self.forward_upto[space] = self.n
 
     def _displacements(self, space: str, rows) -> np.ndarray:
