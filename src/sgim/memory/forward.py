@@ -61,7 +61,7 @@ class ForwardData:
         d2 = self.sq[start: index.n] - 2.0 * (x @ index.points[start: index.n].T)
         if d2.shape[1] > k:
             j = np.argpartition(d2, k - 1, axis=1)[:, :k]
-            d2, rows = np.take_along_axis(d2, j, axis=1) + xx, j + start
+            d2, rows = d2[np.arange(len(x))[:, None], j] + xx, j + start
         else:
             d2, rows = d2 + xx, np.broadcast_to(np.arange(start, index.n), d2.shape)
         if start:                                        # the tree's nearest, then the k nearest of both
