@@ -5,7 +5,8 @@ After every episode the data of the active models take in its transitions
 (:mod:`sgim.chime.data`); every ``analyse_every`` episodes from episode
 ``analyse_from`` the analysis (:mod:`sgim.chime.discovery`) scores, drops,
 refines and discovers models.  The first kept model of Omega_j makes Omega_j
-a task (``learner.add_task``) with its own interest map.  The hierarchy H of
+a task (``learner.add_task``) with its own interest map; a space whose last model is dropped leaves
+the task set (``learner.remove_task``) until a model of it is found again.  The hierarchy H of
 the active models is :mod:`sgim.chime.hierarchy`.
 
 Candidate context spaces: every ``<space>@start`` and every context space of
@@ -28,7 +29,7 @@ import numpy as np
 from . import hierarchy
 from .data import ModelData, Transitions
 from .discovery import Analysis
-from .models import ACTIONS, ModelSpec, forward_errors, model_competence, start_name, started
+from .models import ACTIONS, ModelSpec, start_name, started
 from .params import Params
 from .planning import Actuator, Planner
 
@@ -219,23 +220,6 @@ class ModelSet:
             out[name] = slice(i, i + dim)
             i += dim
         return out
-
-    def surprise(self, episode: int) -> float:
-        """Interest measure of action-space exploration: over the spaces that changed at each primitive of
-        ``episode``, the mean of the best competence with which an active model predicted the change
-        (0 for a space without a model).  Its progress is the progress of the forward models."""
-        rows = self.store.rows_of_episode(episode)
-        scores = []
-        for k in self.spaces:
-            hit = rows[self.store.changed[k][rows]]
-            if hit.size == 0:
-                continue
-            best = np.zeros(hit.size)
-            for m in self.models_of(k):
-                e = forward_errors(self.store, m.data, hit, self.params.neighbours, self.params.ridge)
-                best = np.maximum(best, model_competence(e, self.params.slope))
-            scores.extend(best.tolist())
-        return float(np.mean(scores)) if scores else 0.0
 
     def summary(self) -> list[dict]:
         """``discovered_models`` of summary.json: every event, in order."""
