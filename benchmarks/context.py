@@ -21,7 +21,8 @@ benchmarks/runs/context/<tag>/<part>/<name>/seed-<s>.json (delete to start over)
   goal's own start seed); raw object error (m), the share within 5 cm and within 1 cm, and the error of doing
   nothing (each goal from its start).
 * ``speed``: training CPU time per episode on Setup1 (arm-pen-joysticks) and mobile-push, SAGG-RIAC and IM-PB,
-  3 repeats of 2,000 episodes, seed 0 (run "before" and "after" side by side, so that both see the same load).
+  5 repeats of 2,000 episodes, seed 0 (run "before", "main" (the branch this one merges into) and "after"
+  side by side, so that all see the same load).
 
 The report compares "after" with "before" (one-sided Mann-Whitney U: after lower) where both exist, and the
 default with the lookup alone.
@@ -126,9 +127,9 @@ def run(tag: str, jobs: int, parts: list[str]) -> None:
     if "pusher" in parts:
         todo += [(job_pusher, (n, dict(o), s, 5000), f"pusher/{n}/seed-{s}") for n, o in PUSHER for s in range(3)]
     if "speed" in parts:
-        todo += [(job_speed, (a, r, 2000, "arm-pen-joysticks"), f"speed/{a}/repeat-{r}") for r in range(3)
+        todo += [(job_speed, (a, r, 2000, "arm-pen-joysticks"), f"speed/{a}/repeat-{r}") for r in range(5)
                  for a in ("sagg-riac", "im-pb")]
-        todo += [(job_speed, (a, r, 2000, "mobile-push"), f"speed-mobile/{a}/repeat-{r}") for r in range(3)
+        todo += [(job_speed, (a, r, 2000, "mobile-push"), f"speed-mobile/{a}/repeat-{r}") for r in range(5)
                  for a in ("sagg-riac", "im-pb")]
     todo = [(f, a, ROOT / tag / f"{p}.json") for f, a, p in todo if not (ROOT / tag / f"{p}.json").exists()]
     print(f"{len(todo)} runs to do with sgim from {sgim.__file__}", flush=True)
@@ -157,15 +158,17 @@ def ms(x) -> str:
 
 
 def _speed_rows(part: str, env: str) -> list[str]:
-    sa, sb = load("after", part), load("before", part)
+    sa, sb, sm = load("after", part), load("before", part), load("main", part)
     lines = []
     for name in sa:
         ca = [r["cpu_ms_per_episode"] for r in sa[name]]
         cb = [r["cpu_ms_per_episode"] for r in sb.get(name, [])]
+        cm = [r["cpu_ms_per_episode"] for r in sm.get(name, [])]
         loads = [x for r in sa[name] for x in r["load"]]
+        main = f"{np.mean(cm):.3f} (min {min(cm):.3f}) | {np.mean(ca) / np.mean(cm):.2f}" if cm else "- | -"
         lines.append(f"| {env} | {name} | {np.mean(cb):.3f} (min {min(cb):.3f}) | {np.mean(ca):.3f} (min {min(ca):.3f}) | "
-                     f"{np.mean(ca) / np.mean(cb):.2f} | {min(loads):.1f}-{max(loads):.1f} |" if cb else
-                     f"| {env} | {name} | - | {np.mean(ca):.3f} | - | |")
+                     f"{np.mean(ca) / np.mean(cb):.2f} | {main} | {min(loads):.1f}-{max(loads):.1f} |" if cb else
+                     f"| {env} | {name} | - | {np.mean(ca):.3f} | - | {main} | |")
     return lines
 
 
@@ -215,13 +218,14 @@ def report(command: str) -> None:
         f"{n}: " + ", ".join(f"{r['error']['robot']:.4f}" for r in sorted(v, key=lambda r: r["seed"])) for n, v in after.items()), ""]
     lines += _ablation_rows(after)
     lines += ["## Training CPU time per episode (ms; process time of each worker, 1-minute load at its start and end)", "",
-              "| setup | algorithm | before | after | ratio | load (after runs) |", "|---|---|---|---|---|---|"]
+              "| setup | algorithm | before | after | ratio | main | after / main | load (after runs) |",
+              "|---|---|---|---|---|---|---|---|"]
     for name in [label(a, o) for a, o in MOBILE if not o and label(a, o) in after]:
         ca = [r["cpu_ms_per_episode"] for r in after[name]]
         cb = [r["cpu_ms_per_episode"] for r in before.get(name, [])]
         loads = [x for r in after[name] for x in r["load"]]
         lines.append(f"| mobile-push (3,000-episode runs above) | {name} | {np.mean(cb):.3f} | {np.mean(ca):.3f} | {np.mean(ca) / np.mean(cb):.2f} | "
-                     f"{min(loads):.1f}-{max(loads):.1f} |" if cb else f"| mobile-push | {name} | - | {np.mean(ca):.3f} | - | |")
+                     f"- | - | {min(loads):.1f}-{max(loads):.1f} |" if cb else f"| mobile-push | {name} | - | {np.mean(ca):.3f} | - | - | - | |")
     for part, env in (("speed", "arm-pen-joysticks"), ("speed-mobile", "mobile-push (side by side)")):
         lines += _speed_rows(part, env)
     pa = load("after", "pusher")
