@@ -1,7 +1,8 @@
 """Learning in context (issue 18): the static algorithms on worlds that do not start the same way twice.
 
     python benchmarks/context.py --parts mobile,ablation,pusher --jobs 1      # this checkout ("after")
-    PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile --jobs 1
+    PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile,speed --jobs 1
+    PYTHONPATH=<main>/src python benchmarks/context.py --tag main --parts speed --jobs 1
     python benchmarks/context.py --report                     # benchmarks/results/context.md from both
 
 ``<before>`` is a checkout of the code before issue 18 (138401f, the first parent of its merge).  Four parts,
@@ -259,7 +260,8 @@ def main() -> None:
         report("PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile --jobs 1; "
                "python benchmarks/context.py --parts mobile,ablation --jobs 1; python benchmarks/context.py --parts pusher "
                "--jobs 1; python benchmarks/context.py --parts speed --jobs 1 and, at the same time, PYTHONPATH=<before>/src "
-               "python benchmarks/context.py --tag before --parts speed --jobs 1; python benchmarks/context.py --report")
+               "python benchmarks/context.py --tag before --parts speed --jobs 1 and PYTHONPATH=<main>/src python "
+               "benchmarks/context.py --tag main --parts speed --jobs 1; python benchmarks/context.py --report")
     else:
         run(a.tag, a.jobs, a.parts.split(","))
 
