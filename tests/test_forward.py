@@ -76,3 +76,23 @@ def test_a_learner_in_context_learns_through_the_forward_check():
     off = make_learner("sagg-riac", Slide(), seed=3, overrides={"context.forward_points": 0}).run(60)
     assert not off.memory.forward_data
     assert not np.array_equal(a.memory.actions[: a.memory.n], off.memory.actions[: off.memory.n])
+
+
+def test_the_neighbours_past_the_matrix_product_are_the_tree_s_and_the_buffer_s():
+    """Up to BRUTE points one matrix product, past it the index's tree and the rest: the same k nearest."""
+    from sgim.memory.forward import ForwardData
+
+    rng = np.random.default_rng(4)
+    points = rng.random((900, 5))
+    small, large = ForwardData(5, 1), ForwardData(5, 1)
+    large.BRUTE = 100                                             # this instance searches its tree past 100 points
+    for data in (small, large):
+        data.add_many(points[:700], np.zeros((700, 1)))
+        data.add_many(points[700:], np.zeros((200, 1)))           # a buffer beside the tree
+    assert large.index.tree is not None and large.index.n_tree < large.index.n
+    x = rng.random((6, 5))
+    exact = np.argsort(((x[:, None] - points[None]) ** 2).sum(axis=2), axis=1)[:, :12]
+    for data in (small, large):
+        rows, radius = data.neighbours(x, 12)
+        assert [sorted(r) for r in rows.tolist()] == [sorted(r) for r in exact.tolist()]
+        assert np.allclose(radius, np.linalg.norm(points[exact[:, -1]] - x, axis=1))
