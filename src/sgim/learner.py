@@ -118,6 +118,18 @@ class StaticTasks:
         return [None if m is None else m.actions for m in self.exploit_means(learner, task, goals)]
 
 
+def _memory(env: Environment, config: dict, max_primitives: int, kinds: list[str]) -> Memory:
+    """The episodic memory of a learner on ``env`` (its context spaces, frames and S_T; the contextual inverse
+    model's ``context.*`` keys)."""
+    return Memory(env.outcome_spaces, env.action_space.dim, max_primitives, kinds,
+                  procedure_length=int(config.get("procedure.length", 2)), contexts=env.context_spaces,
+                  frames=env.context_frames, model_context=env.model_context,
+                  context_weight=float(config.get("context.weight", 1.0)), action_space=env.action_space,
+                  forward_points=int(config.get("context.forward_points", 2)),
+                  forward_step=bool(config.get("context.forward_step", True)),
+                  forward_ridge=float(config.get("context.ridge", 1e-6)))
+
+
 class Learner:
     """Runs Alg. 1 on ``env`` with ``strategies`` over the task set ``tasks`` (default: every outcome space)."""
 
@@ -141,10 +153,7 @@ class Learner:
         env.reset(seed=int(ss[2].generate_state(1)[0]))
         self.max_primitives = int(config["explore.max_primitives"])
         kinds = list(dict.fromkeys(s.kind for s in strategies))
-        self.memory = Memory(env.outcome_spaces, env.action_space.dim, self.max_primitives, kinds,
-                             procedure_length=int(config.get("procedure.length", 2)), contexts=env.context_spaces,
-                             frames=env.context_frames, model_context=env.model_context,
-                             context_weight=float(config.get("context.weight", 1.0)))
+        self.memory = _memory(env, config, self.max_primitives, kinds)
         self.memory.teacher_names = list(dict.fromkeys(s.teacher.name for s in strategies if s.teacher is not None))
         self.tasks = list(env.outcome_spaces) if tasks is None else list(tasks)
         offered = ([s for s in strategies if s.needs_goal]                  # the strategies the interest map chooses
@@ -329,8 +338,9 @@ class Learner:
     # ----------------------------------------------------------------- inverse
     def best_actions(self, task: str, goals_u: np.ndarray, max_primitives: int | None = None):
         """Inverse model L_T at the action level: for each normalised goal, the known episode of least
-        cost d * gamma^n among its k nearest outcomes.  Returns (episode ids, costs, distances)."""
-        return self.memory.best_means(task, goals_u, self.k, self.gamma, max_primitives, context=self.context)
+        cost d * gamma^n among its k nearest outcomes (in context, :meth:`Memory.best_compounds`).  Returns
+        (episode ids, costs, compound actions)."""
+        return self.memory.best_compounds(task, goals_u, self.k, self.gamma, max_primitives, context=self.context)
 
     def exploit_means(self, task: str, goals: np.ndarray, context: dict | None = None) -> list[Means | None]:
         """Test phase: for each raw goal of ``task``, the learner's best means, without noise; None when nothing

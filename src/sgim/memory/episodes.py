@@ -23,8 +23,12 @@ Context (the task's S_T, paper section 3)
     default) and ``w_c`` the weight ``context.weight``.  A query for goal u_g in context s
     asks for ``[u_g - u(w_0), w_c v_T(s) / sqrt(dim v_T)]``: the episodes whose displacement
     is near the goal's and whose context is near, at the joint distance
-    ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  Without
-    context spaces nothing of this exists and every query is the one above.
+    ``sqrt(d_outcome^2 + (w_c d_context)^2)`` (d_context the RMS per coordinate).  What each
+    such episode did was recorded where it started: :meth:`best_compounds` checks each of the k
+    candidates with a local linear forward model of the task over (S_T, action) in the context at
+    hand, correcting its action by one least-squares step toward the goal where the fit is more
+    precise than the record (:mod:`sgim.memory.forward`).  Without context spaces nothing of this
+    exists and every query is the one above.
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ class Memory(ContextPoints):
     def __init__(self, spaces: dict[str, OutcomeSpace], action_dim: int, max_primitives: int,
                  strategies: list[str], capacity: int = 1024, procedure_length: int = 2,
                  contexts: dict[str, OutcomeSpace] | None = None, frames: dict[str, str] | None = None,
-                 model_context: dict[str, tuple[str, ...]] | None = None, context_weight: float = 1.0) -> None:
+                 model_context: dict[str, tuple[str, ...]] | None = None, context_weight: float = 1.0,
+                 action_space=None, forward_points: int = 0, forward_step: bool = False,
+                 forward_ridge: float = 1e-6) -> None:
         self.spaces = dict(spaces)
         self.names = list(spaces)
         self.strategy_names = list(strategies)
@@ -82,6 +88,10 @@ class Memory(ContextPoints):
             self.context = {k: np.full((cap, c.dim), np.nan) for k, c in contexts.items()}
             self.joint_index = {k: NNIndex(s.dim + sum(contexts[c].dim for c in self.model_context[k]))
                                 for k, s in spaces.items()}
+            if action_space is not None and forward_points:
+                self.action_space, self.forward_points = action_space, int(forward_points)
+                self.forward_step, self.forward_ridge = bool(forward_step), float(forward_ridge)
+                self.forward_data, self.forward_upto = {}, {}
 
     def __len__(self) -> int:
         return self.n
