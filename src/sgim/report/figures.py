@@ -263,8 +263,10 @@ def layout(edges: dict[str, dict[str, float]], lv: dict[str, int]) -> dict[str, 
     return pos
 
 
-def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, str], path: Path, title: str) -> Path:
-    """``graphs[label][task][space] = share``: one panel per algorithm, nodes by level, arrows task -> space."""
+def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, str], path: Path, title: str,
+              empty: str = "no edge to draw") -> Path:
+    """``graphs[label][task][space] = share``: one panel per algorithm, nodes by level, arrows task -> space;
+    a panel without an edge says ``empty``."""
     from matplotlib.patches import FancyArrowPatch
 
     import textwrap
@@ -307,4 +309,6 @@ def hierarchy(graphs: dict[str, dict[str, dict[str, float]]], colour: dict[str, 
         for n, (x, y) in pos.items():
             ax.text(x, y, n, ha="center", va="center", fontsize=9,
                     bbox=dict(boxstyle="round,pad=0.3", fc="#f2f2f2", ec="#555555"))
+        if not any(share > 0 and space != task for task, used in edges.items() for space, share in used.items()):
+            ax.text(0.5, top + 0.35, empty, ha="center", va="center", fontsize=9, color="#555555")
     return save_figure(fig, path)

@@ -119,7 +119,11 @@ def _sequence_lengths(runs: list[RunInfo]) -> dict[str, dict[str, list[float]]]:
     return {k: values[k] for k in sorted(values)}
 
 
-def _hierarchies(runs: list[RunInfo], min_share: float = 0.1) -> dict[str, dict[str, dict[str, float]]]:
+HIERARCHY_MIN_SHARE = 0.1
+"""A procedure pair drawn in the report's hierarchy solves at least this share of its task's test goals."""
+
+
+def _hierarchies(runs: list[RunInfo], min_share: float = HIERARCHY_MIN_SHARE) -> dict[str, dict[str, dict[str, float]]]:
     """graphs[label][task][space] = mean over seeds of the share of the task's procedures that use space
     (procedure pairs below ``min_share`` left out, as in each run's hierarchy.png)."""
     sums: dict[str, dict[str, dict[str, float]]] = {}
@@ -288,11 +292,12 @@ def _lengths_and_hierarchy(page: _Page, env: str, mine: list[RunInfo]) -> None:
     else:
         page.skip(f"fig-seqlen-{e}", "No run records test_sequence_length in summary.json.")
     page.html("<h3>Learned hierarchy</h3>")
-    graphs = _hierarchies(mine)
+    graphs = _hierarchies(mine, HIERARCHY_MIN_SHARE)
     if graphs:
         p = figures.hierarchy(graphs, colour, out / f"hierarchy-{e}.png",
                               "task -> spaces its procedures use; label and width: share of its procedures "
-                              "(mean over seeds)")
+                              "(mean over seeds)", empty=f"no procedure pair solves {HIERARCHY_MIN_SHARE:.0%} "
+                              "of a task's test goals:\nits test solutions are recorded actions or plans")
         page.add(f"fig-hierarchy-{e}", p, "The hierarchy learned: which spaces each task's procedures use.")
     else:
         page.skip(f"fig-hierarchy-{e}", "No run records a hierarchy in summary.json (no procedures in these algorithms).")
