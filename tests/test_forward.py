@@ -6,7 +6,7 @@ import pytest
 
 from sgim import make_learner
 from sgim.memory import Memory
-from sgim.memory.regression import local_linear
+from sgim.chime.models import local_linear
 from sgim.spaces import ActionSpace, OutcomeSpace
 from toy_env import Slide
 

@@ -6,7 +6,7 @@ here is what a local forward model M_T of the task says.  For a candidate of n p
 (the normalised task context S_T at hand and the candidate's action normalised to the unit box, flattened;
 d = dim x) and the K = ``r (d + 1)`` episodes of n primitives nearest x (``context.forward_points`` = r; every
 such episode, whether it changed the space or not), a ridge local linear fit
-(:func:`sgim.memory.regression.local_linear`) of the displacement ``y ~ b + J^T (x_n - x)`` predicts the
+(:func:`sgim.memory.regression.ridge_fit`) of the displacement ``y ~ b + J^T (x_n - x)`` predicts the
 candidate's displacement from here, b, with the noise ``sigma = sqrt(rss / (K - d - 1))``.
 
 The fit decides for a candidate where its noise is below what it would change: the record's distance to the
