@@ -144,7 +144,9 @@ def test_the_chooser_replays_a_recorded_episode_only_from_its_start_and_when_no_
         goals = learner.env.outcome_spaces[task].sample(np.random.default_rng(1), 8)
         for replayed, r, same, plan in chooser_decisions(learner, task, goals):
             assert replayed == (same and r.cost <= plan)
-            assert plan >= learner.models.plan_record(learner, task) > 0
+            d, n = learner.models.plan_record(learner, task)
+            # a plan is judged in a replay's units: the record's distance penalised by its length
+            assert d > 0 and n >= 1 and plan >= d * learner.gamma ** n
     # the chain's point is drawn anew at every reset: no recorded episode is replayed from elsewhere; Setup1's
     # arm always starts folded: its recorded episodes are replayed where they cost less
     assert not any(same for _, _, same, _ in chooser_decisions(chain, "b", np.full((4, 2), 0.5)))

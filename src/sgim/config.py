@@ -144,7 +144,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.disturbance": _p(0.5, "a context space is reached first only if the output changed in less than this share of the transitions that changed it", _unit()),
     "chime.trust": _p(2.0, "a model's prediction is trusted where its data are at most this many times farther than typical", _positive()),
     "chime.protect_weight": _p(1.0, "while reaching a context, a step's cost adds this times the predicted change of the output it must not disturb", _at_least(0.0)),
-    "chime.plan_record": _p(20, "sgim-saht's exploitation judges a plan by the larger of its predicted distance and the median distance the last N plans of its task reached", _at_least(1)),
+    "chime.plan_record": _p(20, "sgim-saht's exploitation judges a plan by the larger of its predicted distance and the median distance the last N plans of its task reached, times gamma^(their median length)", _at_least(1)),
     "chime.reach_tolerance": _p(0.005, "planning stops within this normalised distance of the goal", _at_least(0.0)),
 }
 

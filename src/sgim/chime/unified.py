@@ -32,11 +32,15 @@ starts (a closed-loop means):
   world its d is not known.  On Setup3 after 1,000 episodes the chooser without this rule replayed
   recorded episodes for 53 % of the robot goals (error 0.139, against 0.005 for the plans alone) and 97 % of
   cylinder 1's (0.543 against 0.390);
-* the plan through the models: cost = the distance its first step is predicted to leave (the distance now
-  when no model proposes a step), or, when larger, the median distance the last ``chime.plan_record`` plans
-  for goals of Omega_T reached (:meth:`UnifiedTasks.plan_record`).  The one-step prediction alone is no
-  plan's cost: a model through a context (drawing <- hand | pen@start) predicts its step as if the context
-  held, and on Setup1 after 2,000 episodes it predicted 0.18-0.55 for drawings the plans left at 2.0.
+* the plan through the models, in the same units: cost = d_plan * gamma^n_plan, d_plan the distance its
+  first step is predicted to leave (the distance now when no model proposes a step) or, when larger, the
+  median distance the last ``chime.plan_record`` plans for goals of Omega_T reached, and n_plan the median
+  number of primitives they executed (at least 1; :meth:`UnifiedTasks.plan_record`).  The one-step
+  prediction alone is no plan's cost: a model through a context (drawing <- hand | pen@start) predicts its
+  step as if the context held, and on Setup1 after 2,000 episodes it predicted 0.18-0.55 for drawings the
+  plans left at 2.0.  Nor is a distance without its length: compared with replays' d * gamma^n, Setup2's
+  tune plans (which reached nothing: d_plan = 2.0) won 10 % of seed 0's tune goals after 25,000 episodes
+  from replays of d = 0.39 in 8-10 primitives (cost 2.0-2.7), and left them at 2.0.
 
 The means returned carries the choice made in the reset world of a copy of the learner's environment (its
 cost and procedure: the test's shares); where the test starts elsewhere (Setup3) it decides again there.
@@ -144,14 +148,14 @@ class UnifiedTasks(ModelSet):
         recorded = learner.resolver.best_actions(space, sp.normalise(goals), learner.max_primitives)
         if not self.models_of(space):
             return recorded
-        floor = self.plan_record(learner, space)
+        floor, length = self.plan_record(learner, space)
         env = learner.env.clone()
         env.set_state(learner.env.get_state())
         context = env.reset()
         p = env.action_space.dim
         out = []
         for g, known in zip(goals, recorded):
-            choose = _Choose(self, space, g, known, floor)
+            choose = _Choose(self, space, g, known, floor, self.params.gamma ** length)
             cost = choose.plan_cost(env, context)
             if choose.replays(env, context, cost):
                 out.append(Means(known.actions, known.cost, known.procedure, run=choose, source=known.source))
@@ -176,18 +180,20 @@ class UnifiedTasks(ModelSet):
                 return False
         return True
 
-    def plan_record(self, learner, space: str) -> float:
-        """The median distance d = -kappa ln comp(w_g) that the last ``plan_record`` plans (outcome-space
-        exploration) for goals of ``space`` reached; 0 before any."""
+    def plan_record(self, learner, space: str) -> tuple[float, float]:
+        """(d, n): the median distance d = -kappa ln comp(w_g) that the last ``plan_record`` plans
+        (outcome-space exploration) for goals of ``space`` reached, and the median number of primitives they
+        executed (at least 1); (0, 1) before any."""
         m = learner.memory
         if "outcome_space_exploration" not in m.strategy_names:
-            return 0.0
+            return 0.0, 1.0
         n = m.n
         mine = np.flatnonzero((m.strategy[:n] == m.strategy_names.index("outcome_space_exploration"))
                               & (m.task[:n] == m.names.index(space)))[-self.params.plan_record:]
         if mine.size == 0:
-            return 0.0
-        return float(np.median(-learner.scale * np.log(np.maximum(m.competence[mine], 1e-300))))
+            return 0.0, 1.0
+        d = float(np.median(-learner.scale * np.log(np.maximum(m.competence[mine], 1e-300))))
+        return d, max(1.0, float(np.median(m.n_primitives[mine])))
 
     # ------------------------------------------------------------ H
     def merged_hierarchy(self, learner, test_pairs: dict | None = None, min_share: float = 0.5,
@@ -218,16 +224,19 @@ class UnifiedTasks(ModelSet):
 class _Choose:
     """The exploitation chooser of one goal, decided in the world where the test starts: replay the recorded
     episode ``known`` (cost d * gamma^n) when it started from this very state and costs no more than the
-    plan, else plan through the models (cost: the larger of the predicted first step and ``floor``)."""
+    plan, else plan through the models (cost: the larger of the predicted first step and ``floor``, times
+    ``penalty`` = gamma^n_plan)."""
 
-    def __init__(self, models: UnifiedTasks, space: str, goal: np.ndarray, known: Means | None, floor: float) -> None:
-        self.models, self.space, self.goal, self.known, self.floor = models, space, goal, known, float(floor)
+    def __init__(self, models: UnifiedTasks, space: str, goal: np.ndarray, known: Means | None, floor: float,
+                 penalty: float = 1.0) -> None:
+        self.models, self.space, self.goal, self.known = models, space, goal, known
+        self.floor, self.penalty = float(floor), float(penalty)
 
     def plan_cost(self, env, context: dict) -> float:
         act = Actuator(env, context, self.models.params.max_plan_length)
         d_now = float(normalised_distance(self.models.spaces[self.space], self.goal, act.state[self.space]))
         prop = Planner(self.models).best_proposal(self.space, act, self.goal)
-        return max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
+        return self.penalty * max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
 
     def replays(self, env, context: dict, plan_cost: float | None = None) -> bool:
         """Whether the recorded episode is replayed here (``plan_cost``: the plan's, when already known)."""
