@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from sgim import make_learner
+from sgim import evaluate, make_learner
 from sgim.chime import UnifiedTasks
 from sgim.competence import normalised_distance
 from sgim.spaces import Procedure
@@ -219,3 +219,18 @@ def test_an_env_of_one_outcome_space_is_refused_in_one_line():
 
     with pytest.raises(ConfigError, match="simple-arm has one \\(hand\\): use chime there"):
         make_learner("sgim-saht", "simple-arm", seed=0)
+
+
+@pytest.mark.parametrize("algo", ["sgim-saht", "chime"])
+def test_evaluating_does_not_change_what_the_learner_learns_next(algo):
+    """The test phase queries the models' local fits, which are cached when computed: a fit computed for a
+    test goal would be used in training instead of one computed later.  A run evaluated halfway learns the
+    same episodes as one that is not."""
+    overrides = {**FAST, "chime.max_context": 0}
+    straight = make_learner(algo, Chain(), seed=0, overrides=overrides).run(300)
+    tested = make_learner(algo, Chain(), seed=0, overrides=overrides).run(150)
+    goals = {k: s.sample(np.random.default_rng(1), 20) for k, s in tested.env.outcome_spaces.items()}
+    before = {k: v.error for k, v in evaluate(tested, goals).items()}
+    assert {k: v.error for k, v in evaluate(tested, goals).items()} == before     # and the test is repeatable
+    tested.run(150)
+    assert_same_learner(tested, straight)

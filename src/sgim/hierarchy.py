@@ -112,5 +112,6 @@ def procedure_pairs(means: list) -> dict[str, float]:
 def learned_hierarchy(learner, goals: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
     """The test-phase H over the given goals per task (see the module docstring); tasks solved without
     procedures are omitted."""
-    out = {task: procedure_pairs(learner.exploit_means(task, g)) for task, g in goals.items()}
+    with learner.test_phase():
+        out = {task: procedure_pairs(learner.exploit_means(task, g)) for task, g in goals.items()}
     return {k: v for k, v in out.items() if v}

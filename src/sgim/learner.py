@@ -46,6 +46,7 @@ for the strategies, one for the environment.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Callable, Protocol
 
@@ -86,6 +87,10 @@ class TaskSet(Protocol):
 
     def exploit(self, learner: "Learner", task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """For each raw goal of ``task``, the compound action of its best means, or None."""
+
+    def test_phase(self):
+        """Optional: a context manager within which the test phase runs, which puts back whatever its queries
+        changed (:meth:`Learner.test_phase`)."""
 
 
 class StaticTasks:
@@ -358,3 +363,10 @@ class Learner:
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
         """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""
         return self.task_set.exploit(self, task, goals)
+
+    def test_phase(self):
+        """The context of a test phase (evaluation, the test-phase H): what it changes in the learner is put back
+        after it, so that evaluating does not change what the learner learns next (the task set's
+        ``test_phase``, where it has one: CHIME's models fill caches when queried)."""
+        phase = getattr(self.task_set, "test_phase", None)
+        return phase() if phase is not None else contextlib.nullcontext()

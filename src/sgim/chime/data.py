@@ -38,6 +38,7 @@ from ..spaces import ActionSpace, OutcomeSpace
 from .models import ACTIONS, ModelSpec, features, local_linear
 
 SPREAD_SAMPLE = 200   # data points sampled to measure a model's typical neighbourhood size
+FITS = ("at", "b", "J", "noise", "radius", "span")   # the columns of the local-fit cache (see ModelData.fits)
 
 
 class Transitions:
@@ -281,6 +282,16 @@ class ModelData:
             d = np.linalg.norm(X[nn] - X[idx][:, None, :], axis=2).mean(axis=1) if nn.shape[1] else [0.0]
             self._spread = (self.added, float(np.median(d)))
         return self._spread[1]
+
+    # ------------------------------------------------------------ what queries fill
+    def query_caches(self) -> tuple:
+        """What the queries fill lazily: the local fits (a copy), the spread and the outputs index."""
+        return {k: self._cols[k].copy() for k in FITS if k in self._cols}, self._spread, self.outputs
+
+    def restore_query_caches(self, saved: tuple) -> None:
+        """Put back what :meth:`query_caches` gave (no point was added since)."""
+        fits, self._spread, self.outputs = saved
+        self._cols.update(fits)
 
     # ------------------------------------------------------------ local fits
     def fits(self, pos: np.ndarray, k: int, ridge: float) -> dict[str, np.ndarray]:

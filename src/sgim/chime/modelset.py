@@ -24,6 +24,8 @@ The five hooks of a dynamic task set are ``start``, ``update``, ``execute``,
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from . import hierarchy
@@ -165,6 +167,21 @@ class ModelSet:
         if not act.actions:
             act.act(env.action_space.sample(rng))
         return act.result()
+
+    @contextlib.contextmanager
+    def test_phase(self):
+        """A test phase leaves no trace: the caches its queries fill lazily (each model's local fits, spread and
+        outputs index, the statistics measured since the last analysis) are put back after it, so that a run
+        learns the same with or without evaluations (the fits of a point are kept until the data grow by a
+        tenth: one computed for a test query would be used in training instead of one computed later)."""
+        saved = [(m.data, m.data.query_caches()) for m in self.models]
+        stats = dict(self._stats)
+        try:
+            yield
+        finally:
+            for data, caches in saved:
+                data.restore_query_caches(caches)
+            self._stats = stats
 
     # ------------------------------------------------------------ reading
     def active(self) -> list[Model]:

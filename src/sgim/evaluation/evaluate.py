@@ -55,6 +55,11 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
     a ``distances`` dict receives each space's per-goal normalised distances; ``success`` {space: raw
     threshold} gives the share of goals reached within it."""
     env = env if env is not None else learner.env.clone()
+    with learner.test_phase():
+        return _evaluate(learner, goals, env, distances, success)
+
+
+def _evaluate(learner, goals, env, distances, success) -> dict[str, SpaceScore]:
     contextual = getattr(learner, "contextual", False)
     scores: dict[str, SpaceScore] = {}
     for space_name, g in goals.items():
