@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -57,6 +59,9 @@ PARTIAL = ["random", "sagg-riac", "im-pb", "sgim-pb", "chime"]
 FOCUS = "sgim-saht"
 
 
+META = ("episodes", "from", "repeats", "load")   # the keys of a costs entry that are not algorithms
+
+
 def algorithms_of(env: str) -> list[str]:
     from sgim.envs import make_env
 
@@ -78,21 +83,23 @@ def cost(env: str, algos: list[str], episodes: int) -> dict[str, float]:
     return out
 
 
-def cost_at_end(root: Path, algos: list[str], episodes: int) -> dict[str, float]:
+def cost_at_end(root: Path, algos: list[str], episodes: int, repeats: int = 3) -> dict[str, float]:
     """CPU seconds per episode of each algorithm over ``episodes`` more episodes from seed 0's final checkpoint
-    (the cost where the run ended: memory and models grown), in this process."""
+    (the cost where the run ended: memory and models grown), in this process: the least of ``repeats`` runs
+    of the same episodes (the algorithms taking turns), as timeit does, since a shared machine only adds time."""
     from sgim.store import checkpoint as ck
 
-    out = {}
-    for algo in algos:
-        found = sorted((root / algo / "seed-0" / "checkpoints").glob("ckpt-*.npz"))
-        if not found or not (root / algo / "seed-0" / "summary.json").exists():
-            continue
-        learner = ck.load(found[-1])[0]["learner"]
-        t = time.process_time()
-        learner.run(episodes)
-        out[algo] = (time.process_time() - t) / episodes
-        print(f"cost at the end {root.name} {algo}: {out[algo] * 1000:.2f} ms/episode", flush=True)
+    found = {a: sorted((root / a / "seed-0" / "checkpoints").glob("ckpt-*.npz")) for a in algos}
+    found = {a: f[-1] for a, f in found.items() if f and (root / a / "seed-0" / "summary.json").exists()}
+    out = {a: math.inf for a in found}
+    for _ in range(repeats):
+        for algo, file in found.items():
+            learner = ck.load(file)[0]["learner"]
+            t = time.process_time()
+            learner.run(episodes)
+            out[algo] = min(out[algo], (time.process_time() - t) / episodes)
+    for algo, c in out.items():
+        print(f"cost at the end {root.name} {algo}: {c * 1000:.2f} ms/episode (least of {repeats})", flush=True)
     return out
 
 
@@ -257,17 +264,23 @@ def report_setup(key: str, root: Path, algos: list[str], costs: dict | None, res
     # 5. cost
     lines += ["### Done when: cost per episode at most 2x the slowest partial algorithm", "",
               "| algorithm | training wall time per episode in the runs (ms, mean over seeds; shared machine) | "
-              "CPU time per episode (ms, --cost-end, else --cost) |", "|---|---|---|"]
+              "training CPU time per episode in the runs (ms, mean over seeds) | "
+              "CPU time per episode (ms, --cost-end, else --cost) |", "|---|---|---|---|"]
+    run_cpu = {a: np.mean([r["train_cpu_s"] / r["episodes"] for r in runs[a]])
+               for a in algos if runs.get(a) and all("train_cpu_s" in r for r in runs[a])}
     for a in algos:
         if runs.get(a):
             wall = np.mean([r["train_time_s"] / r["episodes"] * 1000 for r in runs[a]])
             cpu = f"{costs[a] * 1000:.2f}" if costs and a in costs else "-"
-            lines.append(f"| {a} | {wall:.2f} | {cpu} |")
+            lines.append(f"| {a} | {wall:.2f} | {f'{run_cpu[a] * 1000:.2f}' if a in run_cpu else '-'} | {cpu} |")
     wall = {a: np.mean([r["train_time_s"] / r["episodes"] for r in runs[a]]) for a in algos if runs.get(a)}
     slowest = max(partial, key=lambda a: wall[a])
-    lines += ["", f"Wall: sgim-saht / slowest partial ({slowest}) = {wall[FOCUS] / wall[slowest]:.2f}"
-              + (f"; CPU: {costs[FOCUS] / max(costs[a] for a in partial if a in costs):.2f}" if costs and FOCUS in costs else "")
-              + ".", ""]
+    ratios = [f"Wall: sgim-saht / slowest partial ({slowest}) = {wall[FOCUS] / wall[slowest]:.2f}"]
+    if FOCUS in run_cpu and any(a in run_cpu for a in partial):
+        ratios.append(f"CPU in the runs: {run_cpu[FOCUS] / max(run_cpu[a] for a in partial if a in run_cpu):.2f}")
+    if costs and FOCUS in costs:
+        ratios.append(f"CPU: {costs[FOCUS] / max(costs[a] for a in partial if a in costs):.2f}")
+    lines += ["", "; ".join(ratios) + ".", ""]
     return lines
 
 
@@ -306,8 +319,10 @@ def main() -> None:
     if a.cost_end:
         for k in keys:
             env = SETUPS[k]["env"]
-            ends[env] = {"episodes": a.cost_end, "from": folders[k].parent.name,
-                         **cost_at_end(folders[k], algorithms_of(env), a.cost_end)}
+            load = os.getloadavg()[0]
+            c = cost_at_end(folders[k], algorithms_of(env), a.cost_end)
+            ends[env] = {"episodes": a.cost_end, "from": folders[k].parent.name, "repeats": 3,
+                         "load": [round(load, 2), round(os.getloadavg()[0], 2)], **c}
         end_file.write_text(json.dumps(ends, indent=1))
     if a.long and "3" in keys:
         long_root = sweep(root, "setup3_long", "mobile-push", [FOCUS], [0], a.long, a.jobs, a.report_only)
@@ -321,14 +336,15 @@ def main() -> None:
     if ends:
         lines += ["CPU time per episode at the end of the runs (`--cost-end`: more episodes from seed 0's final "
                   "checkpoint, in one process, ms): " + "; ".join(
-                      f"{env} ({c['from']}, {c['episodes']} more episodes): "
-                      + ", ".join(f"{k} {v * 1000:.2f}" for k, v in c.items() if k not in ("episodes", "from"))
+                      f"{env} ({c['from']}, {c['episodes']} more episodes, least of {c.get('repeats', 1)}, load "
+                      f"{'-'.join(str(x) for x in c.get('load', ['?']))}): "
+                      + ", ".join(f"{k} {v * 1000:.2f}" for k, v in c.items() if k not in META)
                       for env, c in ends.items()) + ".", ""]
     for k in keys:
         env = SETUPS[k]["env"]
         c = ends.get(env) or costs.get(env)
         lines += report_setup(k, folders[k], algorithms_of(env),
-                              {x: v for x, v in c.items() if x not in ("episodes", "from")} if c else None, results)
+                              {x: v for x, v in c.items() if x not in META} if c else None, results)
     if a.long and "3" in keys:
         runs = finished(long_root, [FOCUS])[FOCUS]
         lines += [f"## Setup3, one sgim-saht run of {a.long} episodes", ""]

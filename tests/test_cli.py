@@ -56,6 +56,7 @@ def test_run_writes_the_folder(small_run):
     assert sorted(set(metrics.column("episode").to_pylist())) == [0, 50, 100, 120]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 120 and summary["algorithm"] == "sagg-riac" and summary["episodes_per_s"] > 0
+    assert 0 < summary["train_cpu_s"] < 10 * summary["wall_time_s"]   # the CPU of training is recorded
     assert set(summary["final_error"]) == {"hand", "pen", "drawing", "joystick1", "joystick2", "character"}
     assert (out / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
 

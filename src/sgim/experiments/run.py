@@ -58,7 +58,7 @@ from ..store.tables import episodes_table, goal_distances_table, metrics_table, 
 from ..files import DamagedFileError, check_folder, make_folder, read_json_object, write_json, write_text
 from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
-TIMINGS = ("wall_time_s", "train_time_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
+TIMINGS = ("wall_time_s", "train_time_s", "train_cpu_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
 """The summary.json keys that differ between a run and the same run resumed."""
 
 LIMITS = {"episodes": (1, 10 ** 8), "eval_every": (1, 10 ** 8), "checkpoint_every": (1, 10 ** 8),
@@ -72,7 +72,8 @@ class RunState:
     """What a run carries besides its learner, saved in every checkpoint: the metrics rows so far
     (episode, space, error, error_std, error_raw, n_primitives, procedure_share), the index of the
     next evaluation, the last evaluation's procedure pairs, the hierarchy learned while exploring at
-    each evaluation, and the seconds spent so far."""
+    each evaluation, and the seconds spent so far (wall; and the CPU seconds of training, which a shared
+    machine inflates less)."""
 
     rows: list = field(default_factory=list)
     goal_rows: list = field(default_factory=list)
@@ -82,6 +83,7 @@ class RunState:
     wall_s: float = 0.0
     eval_s: float = 0.0
     checkpoint_s: float = 0.0
+    train_cpu_s: float = 0.0
 
 
 @dataclass
@@ -317,7 +319,9 @@ def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, 
         test = eval_point(state.next_eval, episodes, eval_every)
         stop = min(episodes, (learner.episode // checkpoint_every + 1) * checkpoint_every,
                    test if test is not None else episodes)
+        tr = time.process_time()
         learner.run(min(stop - learner.episode, learner.batch))   # one episode, or up to a batch (learner.batch)
+        state.train_cpu_s += time.process_time() - tr
         if progress is not None:
             progress(learner.episode, episodes)
     state.wall_s = wall0 + (time.perf_counter() - t0)
@@ -350,6 +354,7 @@ def _summary(learner: Learner, state: RunState, run_table: dict, goals: dict) ->
         **{k: v for k, v in run_table.items() if k != "checkpoint_every"},
         "wall_time_s": round(state.wall_s, 3),
         "train_time_s": round(train, 3),
+        "train_cpu_s": round(state.train_cpu_s, 3),
         "eval_time_s": round(state.eval_s, 3),
         "checkpoint_time_s": round(state.checkpoint_s, 3),
         "episodes_per_s": round(episodes / train, 1) if train > 0 else None,
