@@ -232,5 +232,7 @@ def test_evaluating_does_not_change_what_the_learner_learns_next(algo):
     goals = {k: s.sample(np.random.default_rng(1), 20) for k, s in tested.env.outcome_spaces.items()}
     before = {k: v.error for k, v in evaluate(tested, goals).items()}
     assert {k: v.error for k, v in evaluate(tested, goals).items()} == before     # and the test is repeatable
+    for k, g in goals.items():
+        tested.exploit(k, g[:5])   # a report's or a render's query (raw goals)
     tested.run(150)
     assert_same_learner(tested, straight)

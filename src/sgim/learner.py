@@ -361,8 +361,10 @@ class Learner:
         return bool(self.env.context_spaces) and self.models is None
 
     def exploit(self, task: str, goals: np.ndarray) -> list[np.ndarray | None]:
-        """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None."""
-        return self.task_set.exploit(self, task, goals)
+        """The learner's best means for raw goals of ``task`` (no noise, no learning): compound actions or None;
+        a test phase (:meth:`test_phase`), as the reports' and renders' queries are."""
+        with self.test_phase():
+            return self.task_set.exploit(self, task, goals)
 
     def test_phase(self):
         """The context of a test phase (evaluation, the test-phase H): what it changes in the learner is put back
