@@ -2,7 +2,7 @@
 
     python benchmarks/context.py --parts mobile,ablation,pusher --jobs 1      # this checkout ("after")
     PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile,speed --jobs 1
-    PYTHONPATH=<main>/src python benchmarks/context.py --tag main --parts speed --jobs 1
+    PYTHONPATH=<main>/src python benchmarks/context.py --tag main --parts speed --jobs 1   # optional
     python benchmarks/context.py --report                     # benchmarks/results/context.md from both
 
 ``<before>`` is a checkout of the code before issue 18 (138401f, the first parent of its merge).  Four parts,
@@ -168,8 +168,8 @@ def _speed_rows(part: str, env: str) -> list[str]:
         loads = [x for r in sa[name] for x in r["load"]]
         main = f"{np.mean(cm):.3f} (min {min(cm):.3f}) | {np.mean(ca) / np.mean(cm):.2f}" if cm else "- | -"
         lines.append(f"| {env} | {name} | {np.mean(cb):.3f} (min {min(cb):.3f}) | {np.mean(ca):.3f} (min {min(ca):.3f}) | "
-                     f"{np.mean(ca) / np.mean(cb):.2f} | {main} | {min(loads):.1f}-{max(loads):.1f} |" if cb else
-                     f"| {env} | {name} | - | {np.mean(ca):.3f} | - | {main} | |")
+                     f"{np.mean(ca) / np.mean(cb):.2f} | {min(ca) / min(cb):.2f} | {main} | {min(loads):.1f}-{max(loads):.1f} |"
+                     if cb else f"| {env} | {name} | - | {np.mean(ca):.3f} | - | - | {main} | |")
     return lines
 
 
@@ -219,14 +219,16 @@ def report(command: str) -> None:
         f"{n}: " + ", ".join(f"{r['error']['robot']:.4f}" for r in sorted(v, key=lambda r: r["seed"])) for n, v in after.items()), ""]
     lines += _ablation_rows(after)
     lines += ["## Training CPU time per episode (ms; process time of each worker, 1-minute load at its start and end)", "",
-              "| setup | algorithm | before | after | ratio | main | after / main | load (after runs) |",
-              "|---|---|---|---|---|---|---|---|"]
+              "The speed rows repeat the same episodes 5 times: the least of the repeats is the cost without the "
+              "machine's other work (timeit's rule), so their ratio of the least is the one to read.", "",
+              "| setup | algorithm | before | after | ratio of means | ratio of the least | main | after / main | "
+              "load (after runs) |", "|---|---|---|---|---|---|---|---|---|"]
     for name in [label(a, o) for a, o in MOBILE if not o and label(a, o) in after]:
         ca = [r["cpu_ms_per_episode"] for r in after[name]]
         cb = [r["cpu_ms_per_episode"] for r in before.get(name, [])]
         loads = [x for r in after[name] for x in r["load"]]
         lines.append(f"| mobile-push (3,000-episode runs above) | {name} | {np.mean(cb):.3f} | {np.mean(ca):.3f} | {np.mean(ca) / np.mean(cb):.2f} | "
-                     f"- | - | {min(loads):.1f}-{max(loads):.1f} |" if cb else f"| mobile-push | {name} | - | {np.mean(ca):.3f} | - | - | - | |")
+                     f"- | - | - | {min(loads):.1f}-{max(loads):.1f} |" if cb else f"| mobile-push | {name} | - | {np.mean(ca):.3f} | - | - | - | - | |")
     for part, env in (("speed", "arm-pen-joysticks"), ("speed-mobile", "mobile-push (side by side)")):
         lines += _speed_rows(part, env)
     pa = load("after", "pusher")
@@ -257,11 +259,10 @@ def main() -> None:
     parser.add_argument("--report", action="store_true")
     a = parser.parse_args()
     if a.report:
-        report("PYTHONPATH=<before>/src python benchmarks/context.py --tag before --parts mobile --jobs 1; "
-               "python benchmarks/context.py --parts mobile,ablation --jobs 1; python benchmarks/context.py --parts pusher "
-               "--jobs 1; python benchmarks/context.py --parts speed --jobs 1 and, at the same time, PYTHONPATH=<before>/src "
-               "python benchmarks/context.py --tag before --parts speed --jobs 1 and PYTHONPATH=<main>/src python "
-               "benchmarks/context.py --tag main --parts speed --jobs 1; python benchmarks/context.py --report")
+        report("python benchmarks/context.py --parts speed --jobs 1 and, at the same time, PYTHONPATH=<before>/src "
+               "python benchmarks/context.py --tag before --parts speed --jobs 1; then PYTHONPATH=<before>/src python "
+               "benchmarks/context.py --tag before --parts mobile --jobs 1 and, at the same time, python "
+               "benchmarks/context.py --parts mobile,ablation,pusher --jobs 1; python benchmarks/context.py --report")
     else:
         run(a.tag, a.jobs, a.parts.split(","))
 
