@@ -121,21 +121,37 @@ class NNIndex:
             return np.empty((len(x), 0)), np.empty((len(x), 0), dtype=np.int64)
         if k == 1:
             return self._nearest_rows(x)
-        parts_d, parts_i = [], []
-        if self.tree is not None:
-            kt = min(k, self.n_tree)
-            d, i = self.tree.query(x, k=kt)
-            parts_d.append(np.reshape(d, (len(x), kt)))
-            parts_i.append(np.reshape(i, (len(x), kt)))
+        d, i = self._tree_query(x, k)
         if self.n > self.n_tree:
-            d = self._buffer_distances(x)
-            parts_d.append(d)
-            parts_i.append(np.broadcast_to(np.arange(self.n_tree, self.n), d.shape))
-        d = np.concatenate(parts_d, axis=1)
-        i = np.concatenate(parts_i, axis=1)
+            d, i = self._merge(d, i, self._buffer_distances(x), k)
+        return d, self.ids[i]
+
+    def _tree_query(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The tree's ``min(k, n_tree)`` nearest points (distances, positions) of each row of ``x`` (m, dim), nearest
+        first; (m, 0) without a tree."""
+        m = len(x)
+        if self.tree is None:
+            return np.empty((m, 0)), np.empty((m, 0), dtype=np.int64)
+        kt = min(k, self.n_tree)
+        d, i = self.tree.query(x, k=kt)
+        return np.reshape(d, (m, kt)), np.reshape(i, (m, kt))
+
+    def _merge(self, d: np.ndarray, i: np.ndarray, db: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The k nearest of the tree's (distances ``d``, positions ``i``, (m, kt), nearest first) and the buffer's
+        (distances ``db``, (m, b)): the first k of a stable sort of the tree's then the buffer's (the tree wins a
+        tie).  With kt = k, only the buffer points nearer than some row's k-th tree point are sorted in (any
+        other ranks after that row's k tree points)."""
+        b = np.arange(self.n_tree, self.n)
+        if d.shape[1] == k:
+            b = np.flatnonzero((db < d[:, -1:]).any(axis=0))
+            if not b.size:
+                return d, i
+            db, b = db[:, b], self.n_tree + b
+        d = np.concatenate([d, db], axis=1)
+        i = np.concatenate([i, np.broadcast_to(b, db.shape)], axis=1)
         order = first_k(d, k)
-        rows = np.arange(len(x))[:, None]
-        return d[rows, order], self.ids[i[rows, order]]
+        rows = np.arange(len(d))[:, None]
+        return d[rows, order], i[rows, order]
 
     def nearest(self, x: np.ndarray) -> tuple[float, int]:
         """The nearest point of one query ``x`` (dim,): ``(distance, id)``, ``(inf, -1)`` when empty.
@@ -197,15 +213,11 @@ class NNIndex:
         if k == 1:
             d1, i1 = self.nearest(x)
             return np.array([d1]), np.array([i1], dtype=np.int64)
-        diff = self.points[self.n_tree: self.n] - x
-        d = np.sqrt(np.einsum("bj,bj->b", diff, diff))
-        i = np.arange(self.n_tree, self.n)
-        if self.tree is not None:
-            dt, it = self.tree.query(x, k=min(k, self.n_tree))
-            d = np.concatenate([np.atleast_1d(dt), d])
-            i = np.concatenate([np.atleast_1d(it), i])
-        order = np.argsort(d, kind="stable")[:k]
-        d, ids = d[order], self.ids[i[order]]
+        d, i = self._tree_query(x[None, :], k)
+        if self.n > self.n_tree:
+            diff = self.points[self.n_tree: self.n] - x
+            d, i = self._merge(d, i, np.sqrt(np.einsum("bj,bj->b", diff, diff))[None, :], k)
+        d, ids = d[0], self.ids[i[0]]
         self._last = (self.n, x.tobytes(), float(d[0]), int(ids[0]))
         return d, ids
 
