@@ -61,7 +61,8 @@ def test_local_linear_recovers_a_plane_and_its_slopes():
     rng = np.random.default_rng(1)
     X = rng.uniform(0, 1, (50, 3))
     Y = X @ np.array([[1.0], [-2.0], [0.5]]) + 0.3
-    b, J, rms = local_linear(X, Y, X[:2], np.tile(np.arange(50), (2, 1)), 1e-9, residual=True)
+    nn = np.tile(np.arange(50), (2, 1))
+    b, J, rms = local_linear(X[nn] - X[:2, None, :], Y[nn], 1e-9, residual=True)
     assert np.allclose(b[:, 0], Y[:2, 0], atol=1e-6) and np.allclose(J[0, :, 0], [1.0, -2.0, 0.5], atol=1e-6)
     assert np.all(rms < 1e-6)
 

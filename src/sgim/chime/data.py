@@ -35,7 +35,7 @@ import numpy as np
 
 from ..memory.index import NNIndex
 from ..spaces import ActionSpace, OutcomeSpace
-from .models import ACTIONS, ModelSpec, features, local_linear
+from .models import ACTIONS, ModelSpec, beside, features, local_linear, norms
 
 SPREAD_SAMPLE = 200   # data points sampled to measure a model's typical neighbourhood size
 FITS = ("at", "b", "J", "noise", "radius", "span")   # the columns of the local-fit cache (see ModelData.fits)
@@ -246,8 +246,7 @@ class ModelData:
         if self.outputs is None:                  # built at the first use (the planner's, not a candidate's)
             self.outputs = NNIndex(self.ds + self.Y.shape[1], capacity=len(self._cols["rows"]))
             self._index_add(self.outputs, np.concatenate([self.S, self.Y], axis=1), np.arange(self.n))
-        Q = np.concatenate([np.broadcast_to(s, (len(targets), self.ds)), targets], axis=1)
-        return self.outputs.query(Q, m)[1]
+        return self.outputs.query(beside(s, targets), m)[1]
 
     def positions(self, rows: np.ndarray) -> np.ndarray:
         """Position in the data of each store row, -1 where the row is not a data point."""
@@ -307,12 +306,12 @@ class ModelData:
         if stale.any():
             todo = np.unique(pos[stale])
             X = self.X
-            nn = self.neighbours(X[todo], k)
-            b, J, noise = local_linear(X, self.Y, X[todo], nn, ridge, residual=True)
-            f["b"][todo], f["J"][todo], f["noise"][todo] = b, J, noise
-            gap = X[nn] - X[todo][:, None, :]
-            f["radius"][todo] = np.linalg.norm(gap, axis=2).mean(axis=1)
-            f["span"][todo] = np.linalg.norm(gap[:, :, self.ds:], axis=2).max(axis=1)
+            at = X[todo]
+            nn = self.neighbours(at, k)
+            gap = X[nn] - at[:, None, :]
+            f["b"][todo], f["J"][todo], f["noise"][todo] = local_linear(gap, self.Y[nn], ridge, residual=True)
+            f["radius"][todo] = norms(gap, 2).mean(axis=1)
+            f["span"][todo] = norms(gap[:, :, self.ds:], 2).max(axis=1)
             f["at"][todo] = self.n
         return {key: f[key][pos] for key in ("b", "J", "noise", "radius", "span")}
 

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..memory.index import first_k
-from .models import local_linear, started
+from .models import beside, local_linear, norms, started
 
 CHECKED = 3   # direct candidates checked with a fit around themselves
 VIA = 4       # contexts to reach: the VIA * k data points whose output is nearest the target
@@ -148,16 +148,15 @@ def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: np.ndarra
     T = np.repeat(targets.reshape(g * t, -1), near.shape[1], axis=0)
     f = data.fits(A, p.neighbours, p.ridge)
     Jc = f["J"][:, data.ds:, :]
-    y0 = Y[A] + np.einsum("md,mde->me", s[None, :] - S[A], f["J"][:, : data.ds, :])   # at the current context
-    G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(Jc.shape[1])[None]
-    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, T - y0)[..., None])[..., 0]
-    step *= np.minimum(1.0, f["span"] / np.maximum(np.linalg.norm(step, axis=1), 1e-12))[:, None]
-    step = np.clip(C[A] + step, data.lo, data.hi) - C[A]
-    c = np.concatenate([C[A], C[A] + step])
+    away, CA = s[None, :] - S[A], C[A]
+    y0 = Y[A] + np.einsum("md,mde->me", away, f["J"][:, : data.ds, :])   # at the current context
+    step = np.clip(CA + _step(Jc, T - y0, f["span"]), data.lo, data.hi) - CA
+    c = np.concatenate([CA, CA + step])
     group2 = np.concatenate([group, group])
     pred = np.concatenate([y0, y0 + np.einsum("md,mde->me", step, Jc)])
-    miss = np.linalg.norm(pred - y_star[group2], axis=1) + np.concatenate([f["noise"], f["noise"]])
-    exact = np.tile(np.linalg.norm(s[None, :] - S[A], axis=1) <= p.context_tolerance, 2)
+    miss = norms(pred - y_star[group2], 1) + np.concatenate([f["noise"], f["noise"]])
+    exact = norms(away, 1) <= p.context_tolerance
+    exact = np.concatenate([exact, exact])
     best: list = [None] * g
     for k in range(g):
         mine = np.flatnonzero(group2 == k)
@@ -177,18 +176,14 @@ def _checked(model, data, s: np.ndarray, c: np.ndarray, group: np.ndarray, y_sta
     itself (its k nearest data points), trusted when their mean distance to x is at most ``trust`` times the
     data's spread, and moved by one more Jacobian step: per goal, the best trusted one by its predicted miss
     (distance to its y* plus the fit's noise)."""
-    x = np.concatenate([np.broadcast_to(s, (len(c), s.size)), c], axis=1)
+    x = beside(s, c)
     nn = data.neighbours(x, p.neighbours)
-    b, J, noise = local_linear(data.X, data.Y, x, nn, p.ridge, residual=True)
-    Jc = J[:, data.ds:, :]
-    G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(c.shape[1])[None]
-    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, y_star[group] - b)[..., None])[..., 0]
     gap = data.X[nn] - x[:, None, :]
-    span = np.linalg.norm(gap[:, :, data.ds:], axis=2).max(axis=1)
-    step *= np.minimum(1.0, span / np.maximum(np.linalg.norm(step, axis=1), 1e-12))[:, None]
-    c1 = np.clip(c + step, data.lo, data.hi)
-    miss = np.linalg.norm(b + np.einsum("md,mde->me", c1 - c, Jc) - y_star[group], axis=1) + noise
-    miss = np.where(np.linalg.norm(gap, axis=2).mean(axis=1) <= p.trust * data.spread(p.neighbours), miss, np.inf)
+    b, J, noise = local_linear(gap, data.Y[nn], p.ridge, residual=True)
+    Jc = J[:, data.ds:, :]
+    c1 = np.clip(c + _step(Jc, y_star[group] - b, norms(gap[:, :, data.ds:], 2).max(axis=1)), data.lo, data.hi)
+    miss = norms(b + np.einsum("md,mde->me", c1 - c, Jc) - y_star[group], 1) + noise
+    miss = np.where(norms(gap, 2).mean(axis=1) <= p.trust * data.spread(p.neighbours), miss, np.inf)
     out = {}
     for k in np.unique(group):
         mine = np.flatnonzero(group == k)
@@ -196,6 +191,14 @@ def _checked(model, data, s: np.ndarray, c: np.ndarray, group: np.ndarray, y_sta
         if np.isfinite(miss[j]):
             out[int(k)] = Proposal(model, float(miss[j]), float(miss[j]) * p.gamma, c1[j])
     return out
+
+
+def _step(Jc: np.ndarray, want: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """The Jacobian steps ``(J_c J_c^T + mu I)^-1 J_c want`` (m, dc) of fits with input Jacobians ``Jc`` (m, dc, e)
+    towards output changes ``want`` (m, e), each at most ``span`` long."""
+    G = np.einsum("mie,mje->mij", Jc, Jc) + 1e-6 * np.eye(Jc.shape[1])[None]
+    step = np.linalg.solve(G, np.einsum("mie,me->mi", Jc, want)[..., None])[..., 0]
+    return step * np.minimum(1.0, span / np.maximum(norms(step, 1), 1e-12))[:, None]
 
 
 def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list, failed, now: np.ndarray) -> Proposal | None:
@@ -222,12 +225,11 @@ def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list
         return None
     best = None
     for t in targets:
-        top = idx[first_k(np.linalg.norm(Y[idx] - t[None, :], axis=1)[None, :], VIA * p.neighbours)[0]]
-        steps = sum(np.ceil(np.linalg.norm(gap[top, sl], axis=1) / models.step_size(started(name)))
-                    for name, sl in reach.items())
-        predicted = np.linalg.norm(Y[top] - y_star[None, :], axis=1) + data.fits(top, p.neighbours, p.ridge)["noise"]
+        top = idx[first_k(norms(Y[idx] - t[None, :], 1)[None, :], VIA * p.neighbours)[0]]
+        steps = sum(np.ceil(norms(gap[top, sl], 1) / models.step_size(started(name))) for name, sl in reach.items())
+        predicted = norms(Y[top] - y_star[None, :], 1) + data.fits(top, p.neighbours, p.ridge)["noise"]
         then = out.normalise(models.store.before[spec.output][data.rows[top]])
-        away = np.nan_to_num(np.linalg.norm(then - out.normalise(now)[None, :], axis=1) / models.step_size(spec.output))
+        away = np.nan_to_num(norms(then - out.normalise(now)[None, :], 1) / models.step_size(spec.output))
         score = predicted * p.gamma ** (1.0 + steps + away)
         j = int(np.argmin(score))
         if best is None or score[j] < best.score:

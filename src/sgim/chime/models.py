@@ -33,6 +33,7 @@ predicted from the others (leave-one-out):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,18 +114,40 @@ def features(store, spec: ModelSpec, rows: np.ndarray):
 
 
 # ------------------------------------------------------------ local regression
-def local_linear(X: np.ndarray, Y: np.ndarray, Q: np.ndarray, nn: np.ndarray, ridge: float, residual: bool = False):
-    """Ridge local linear fits around each query: (predictions (m, e), Jacobians (m, d, e)); with ``residual``
-    also the root mean square residual norm of each fit over its neighbours (the local noise, (m,))."""
-    m, k = nn.shape
-    d = X.shape[1]
-    dX = X[nn] - Q[:, None, :]                                  # (m, k, d)
-    A = np.concatenate([np.ones((m, k, 1)), dX], axis=2)        # (m, k, d + 1)
-    AtA = np.einsum("mki,mkj->mij", A, A)
+def norms(v: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Euclidean norms along ``axis``, ``sqrt(sum v^2)``: the numbers of ``np.linalg.norm(v, axis=axis)`` without
+    its checks (the planner takes thousands of norms of a few rows)."""
+    return np.sqrt(np.add.reduce(v * v, axis=axis))
+
+
+def beside(s: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The rows (s, c_i), (m, ds + dc): the context ``s`` (ds,) beside each row of ``c`` (m, dc)."""
+    x = np.empty((len(c), s.size + c.shape[1]))
+    x[:, : s.size] = s
+    x[:, s.size:] = c
+    return x
+
+
+@functools.lru_cache(maxsize=None)
+def _ridge(d: int, ridge: float) -> np.ndarray:
+    """diag(1e-12, ridge, ..., ridge) of a fit with d slopes (read-only)."""
     reg = np.full(d + 1, ridge)
     reg[0] = 1e-12
-    AtA += np.diag(reg)[None]
-    Yn = Y[nn]
+    out = np.diag(reg)
+    out.flags.writeable = False
+    return out
+
+
+def local_linear(dX: np.ndarray, Yn: np.ndarray, ridge: float, residual: bool = False):
+    """Ridge local linear fits around each query from its k neighbours' offsets ``dX = X[nn] - Q[:, None, :]``
+    (m, k, d) and outputs ``Yn = Y[nn]`` (m, k, e): (predictions (m, e), Jacobians (m, d, e)); with ``residual``
+    also the root mean square residual norm of each fit over its neighbours (the local noise, (m,))."""
+    m, k, d = dX.shape
+    A = np.empty((m, k, d + 1))                                 # (1, dX)
+    A[:, :, 0] = 1.0
+    A[:, :, 1:] = dX
+    AtA = np.einsum("mki,mkj->mij", A, A)
+    AtA += _ridge(d, ridge)
     beta = np.linalg.solve(AtA, np.einsum("mki,mke->mie", A, Yn))
     if residual:
         r = Yn - np.einsum("mki,mie->mke", A, beta)
@@ -142,7 +165,7 @@ def forward_residuals(store, data, rows: np.ndarray, k: int, ridge: float) -> np
         Q = np.concatenate([S[valid], C[valid]], axis=1)
         nn = data.neighbours(Q, k, exclude=rows[valid])
         if nn.shape[1]:
-            out[valid] = Y[valid] - local_linear(data.X, data.Y, Q, nn, ridge)[0]
+            out[valid] = Y[valid] - local_linear(data.X[nn] - Q[:, None, :], data.Y[nn], ridge)[0]
     return out
 
 

@@ -39,7 +39,7 @@ import numpy as np
 
 from ..competence import normalised_distance
 from .inverse import Proposal, context_now, propose, propose_direct
-from .models import ACTIONS
+from .models import ACTIONS, beside, norms
 
 
 class Actuator:
@@ -178,7 +178,7 @@ class Planner:
         actions = np.asarray(actions)
         moved = self.predict_change(space, act, actions[1:])
         after = now[None, :] + (moved if moved is not None else 0.0)
-        dist = np.concatenate([dist[:1], np.linalg.norm(after - g, axis=1)])
+        dist = np.concatenate([dist[:1], norms(after - g, 1)])
         cost = dist + self.p.protect_weight * self._disturbance(act, actions, protect, tolerance=0.0)
         return actions[int(np.argmin(cost))]
 
@@ -190,7 +190,7 @@ class Planner:
         for k in protect:
             c = self.predict_change(k, act, actions)
             if c is not None:
-                total += np.where(np.max(np.abs(c), axis=1) > tol, np.linalg.norm(c, axis=1), 0.0)
+                total += np.where(np.max(np.abs(c), axis=1) > tol, norms(c, 1), 0.0)
         return total
 
     def predict_change(self, space: str, act: Actuator, actions: np.ndarray, depth: int = 0) -> np.ndarray | None:
@@ -216,8 +216,7 @@ class Planner:
                 c = dc if spec.relative else ms.spaces[spec.input].normalise(act.state[spec.input])[None, :] + dc
             if not (np.all(np.isfinite(s)) and np.all(np.isfinite(c))):
                 continue
-            pred = data.predict(np.concatenate([np.broadcast_to(s, (len(c), s.size)), c], axis=1),
-                                self.p.neighbours, self.p.ridge)[0]
+            pred = data.predict(beside(s, c), self.p.neighbours, self.p.ridge)[0]
             return pred if spec.relative else pred - sp.normalise(act.state[space])[None, :]
         return None
 
