@@ -223,11 +223,12 @@ def _via_context(models, model, s: np.ndarray, y_star: np.ndarray, targets: list
         idx = idx[~np.isin(idx, [i for m, i in failed if m == model.id])]
     if not idx.size:
         return None
+    tops = [idx[first_k(norms(Y[idx] - t[None, :], 1)[None, :], VIA * p.neighbours)[0]] for t in targets]
+    noises = data.fits(np.concatenate(tops), p.neighbours, p.ridge)["noise"].reshape(len(tops), -1)   # fitted at once
     best = None
-    for t in targets:
-        top = idx[first_k(norms(Y[idx] - t[None, :], 1)[None, :], VIA * p.neighbours)[0]]
+    for top, noise in zip(tops, noises):
         steps = sum(np.ceil(norms(gap[top, sl], 1) / models.step_size(started(name))) for name, sl in reach.items())
-        predicted = norms(Y[top] - y_star[None, :], 1) + data.fits(top, p.neighbours, p.ridge)["noise"]
+        predicted = norms(Y[top] - y_star[None, :], 1) + noise
         then = out.normalise(models.store.before[spec.output][data.rows[top]])
         away = np.nan_to_num(norms(then - out.normalise(now)[None, :], 1) / models.step_size(spec.output))
         score = predicted * p.gamma ** (1.0 + steps + away)
