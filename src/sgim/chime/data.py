@@ -89,8 +89,8 @@ class Transitions:
             b, a = np.asarray(before[k], float), np.asarray(after[k], float)
             self.before[k][i] = b
             self.after[k][i] = a
-            if np.all(np.isfinite(a)):
-                self.changed[k][i] = (not np.all(np.isfinite(b))) or float(np.max(np.abs((a - b) / space.range))) > self.tolerance
+            if np.isfinite(a).all():
+                self.changed[k][i] = (not np.isfinite(b).all()) or float(np.abs((a - b) / space.range).max()) > self.tolerance
         for k in self.contexts:
             if k in context:
                 self.context[k][i] = context[k]
@@ -209,8 +209,8 @@ class ModelData:
 
     # ------------------------------------------------------------ reading
     def __len__(self) -> int:
-        """Number of data points where the output changed (in the window)."""
-        return int(self.changed.sum())
+        """Number of data points where the output changed (in the window): the running count's last."""
+        return int(self._cols["count"][self.n]) if self._cols else 0
 
     @property
     def X(self) -> np.ndarray:
