@@ -65,6 +65,7 @@ class ModelSet:
     steps (see :mod:`sgim.chime.planning`), or None."""
 
     trace: list | None = None
+    _checkpoint_transient = ("_boxes",)   # derived from the spaces: measured again after a checkpoint is loaded
 
     def __init__(self, params: Params, seed: int) -> None:
         self.params = params
@@ -75,6 +76,10 @@ class ModelSet:
         self.alias: dict[str, bool] = {}
         self.analysis = Analysis(self)
         self._stats: dict[tuple, float] = {}       # disturbs and step_size, measured again at each analysis
+        self._boxes: dict[str, list[str]] = {}     # context -> the observables of the same box (see note_reset)
+
+    def _checkpoint_restore(self) -> None:
+        self._boxes = {}
 
     # ------------------------------------------------------------ the hooks
     def start(self, learner) -> None:
@@ -84,6 +89,7 @@ class ModelSet:
         self.contexts = dict(env.context_spaces)
         self.store = Transitions(self.spaces, self.contexts, env.action_space, self.params.change_tolerance)
         self.alias = {c: True for c in self.contexts}
+        self._boxes = {}
 
     def update(self, learner, episode: int) -> None:
         """After each episode: the active models learn its transitions; analyse every ``analyse_every``
@@ -135,10 +141,15 @@ class ModelSet:
         for c in self.alias:
             if self.alias[c]:
                 v = np.asarray(context.get(c, np.nan), float)
-                sc = self.contexts[c]
-                self.alias[c] = any(
-                    s.dim == sc.dim and np.array_equal(s.low, sc.low) and np.array_equal(s.high, sc.high)
-                    and np.array_equal(np.asarray(start[k], float), v) for k, s in self.spaces.items())
+                self.alias[c] = any(np.array_equal(np.asarray(start[k], float), v) for k in self._same_box(c))
+
+    def _same_box(self, c: str) -> list[str]:
+        """The observables whose box is that of the context space ``c`` (the candidates of its alias)."""
+        if c not in self._boxes:
+            sc = self.contexts[c]
+            self._boxes[c] = [k for k, s in self.spaces.items() if s.dim == sc.dim and np.array_equal(s.low, sc.low)
+                              and np.array_equal(s.high, sc.high)]
+        return self._boxes[c]
 
     def actuator(self, env, context: dict, budget: int, episode: int | None) -> Actuator:
         """An actuator in ``env``; recording transitions of ``episode`` (training) unless it is None."""
