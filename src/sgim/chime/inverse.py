@@ -115,7 +115,7 @@ def _wanted(models, model, state: dict, context: dict, goals: np.ndarray):
         return None
     out = models.spaces[spec.output]
     now = np.asarray(state[spec.output], dtype=float)
-    if not np.all(np.isfinite(now)):
+    if not np.isfinite(now).all():
         if spec.relative:
             return None
         y_star = out.normalise(goals)
@@ -134,7 +134,7 @@ def _wanted(models, model, state: dict, context: dict, goals: np.ndarray):
 
 def _wanted_at(models, spec, state, context, y_star, targets, d_now):
     s = context_now(models, spec, state, context)
-    return None if not np.all(np.isfinite(s)) else (s, y_star, targets, d_now)
+    return None if not np.isfinite(s).all() else (s, y_star, targets, d_now)
 
 
 def _direct(models, model, s: np.ndarray, y_star: np.ndarray, targets: np.ndarray) -> list:

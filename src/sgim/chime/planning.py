@@ -151,7 +151,7 @@ class Planner:
             else:
                 target = sp.denormalise(prop.input)
             self.reach(act, spec.input, target, depth + 1, steps=1, protect=protect)
-        moved = np.max(np.abs((np.asarray(act.state[space], float) - before) / self.models.spaces[space].range))
+        moved = np.abs((np.asarray(act.state[space], float) - before) / self.models.spaces[space].range).max()
         self._trace("step", space, bool(moved > self.p.change_tolerance))
 
     def detour(self, act: Actuator, prop: Proposal, space: str, goal: np.ndarray, a: np.ndarray,
@@ -161,12 +161,12 @@ class Planner:
         beside the straight path (its midpoint moved perpendicularly by half and by all of the path's length,
         on both sides, in the first two coordinates), each scored by its predicted distance to the goal plus
         ``protect_weight`` times the predicted change of the protected spaces; the best is returned."""
-        if not np.any(self._disturbance(act, a[None, :], protect) > 0.0):
+        if not (self._disturbance(act, a[None, :], protect) > 0.0).any():
             return a
         sp = self.models.spaces[space]
         now, g = sp.normalise(act.state[space]), sp.normalise(goal)
         actions, dist = [a], [prop.predicted]
-        if now.size >= 2 and np.all(np.isfinite(now)):
+        if now.size >= 2 and np.isfinite(now).all():
             d = g - now
             perp = np.zeros_like(d)
             perp[0], perp[1] = -d[1], d[0]
@@ -190,7 +190,7 @@ class Planner:
         for k in protect:
             c = self.predict_change(k, act, actions)
             if c is not None:
-                total += np.where(np.max(np.abs(c), axis=1) > tol, norms(c, 1), 0.0)
+                total += np.where(np.abs(c).max(axis=1) > tol, norms(c, 1), 0.0)
         return total
 
     def predict_change(self, space: str, act: Actuator, actions: np.ndarray, depth: int = 0) -> np.ndarray | None:
@@ -214,7 +214,7 @@ class Planner:
                 if dc is None:
                     continue
                 c = dc if spec.relative else ms.spaces[spec.input].normalise(act.state[spec.input])[None, :] + dc
-            if not (np.all(np.isfinite(s)) and np.all(np.isfinite(c))):
+            if not (np.isfinite(s).all() and np.isfinite(c).all()):
                 continue
             pred = data.predict(beside(s, c), self.p.neighbours, self.p.ridge)[0]
             return pred if spec.relative else pred - sp.normalise(act.state[space])[None, :]

@@ -134,7 +134,7 @@ class NNIndex:
             return np.empty((m, 0)), np.empty((m, 0), dtype=np.int64)
         kt = min(k, self.n_tree)
         d, i = self.tree.query(x, k=kt)
-        return np.reshape(d, (m, kt)), np.reshape(i, (m, kt))
+        return d.reshape(m, kt), i.reshape(m, kt)
 
     def _merge(self, d: np.ndarray, i: np.ndarray, db: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The k nearest of the tree's (distances ``d``, positions ``i``, (m, kt), nearest first) and the buffer's
