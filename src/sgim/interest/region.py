@@ -119,13 +119,18 @@ class Region:
         self.interest[strategy] = abs(sum(row[:c].tolist()) / c)
 
     def rebuild(self, window: int) -> None:
-        """Each strategy's recent samples and interest from the rows: what adding them one by one leaves."""
+        """Each strategy's recent samples and interest from the rows: what adding them one by one leaves (its
+        last ``window`` samples, oldest first, and their mean summed in that order)."""
         d = self.lo.size
         self.recent = np.zeros((self.n_strategies, window))
         self.counts = [0] * self.n_strategies
         self.interest = [0.0] * self.n_strategies
-        for s, p in zip(self.rows[: self.n, d].astype(int).tolist(), self.rows[: self.n, d + 2].tolist()):
-            self._push(s, p, window)
+        strategies, samples = self.rows[: self.n, d], self.rows[: self.n, d + 2]
+        for s in np.unique(strategies).astype(int).tolist():
+            last = samples[strategies == s][-window:].tolist()
+            c = self.counts[s] = len(last)
+            self.recent[s, :c] = last
+            self.interest[s] = abs(sum(last) / c)
 
     def best_cut(self, window: int, candidate_cuts: int) -> tuple[int, float]:
         """(dimension, value) of the best split (see the module docstring).  Per dimension, every candidate
@@ -135,10 +140,10 @@ class Region:
         p = self.samples
         n = len(p)
         best, cut = 0.0, None
-        qs = np.linspace(0, 1, candidate_cuts + 2)[1:-1]
+        quantiles = np.quantile(g, np.linspace(0, 1, candidate_cuts + 2)[1:-1], axis=0)   # (cuts, dims)
         for j in range(g.shape[1]):
             col = g[:, j]
-            values = np.unique(np.quantile(col, qs))
+            values = np.unique(quantiles[:, j])
             left = col[None, :] < values[:, None]                      # (cuts, n)
             nl = left.sum(axis=1)
             valid = (nl > 0) & (nl < n)
