@@ -40,14 +40,30 @@ class Hierarchy:
     (CHIME's, sgim-saht) the tuples of a new task are added with a uniform posterior and the posteriors learned
     so far are kept; a tuple using a task no longer in ``others`` is not drawn."""
 
+    _checkpoint_transient = ("_rows",)   # _valid's answers, asked again after a restore
+
     def __init__(self, length: int) -> None:
         self.length = int(length)
         self.candidates: dict[str, list[tuple[str, ...]]] = {}
         self.index: dict[str, dict[tuple[str, ...], int]] = {}
         self.counts: dict[str, np.ndarray] = {}   # task -> (n, 2): sum c, sum 1 - c per candidate
+        self._rows: dict[tuple, np.ndarray] = {}   # (task, others) -> _valid's rows (candidates are never removed)
+
+    def _checkpoint_restore(self) -> None:
+        self._rows = {}
 
     def _valid(self, task: str, others: list[str]) -> np.ndarray:
-        """The rows of the candidates of ``task`` over ``others`` (added when new), in product order."""
+        """The rows of the candidates of ``task`` over ``others`` (added when new), in product order (read-only,
+        remembered per ``others``: a candidate keeps its row)."""
+        key = (task, tuple(others))
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._rows[key] = self._add_candidates(task, others)
+            rows.flags.writeable = False
+        return rows
+
+    def _add_candidates(self, task: str, others: list[str]) -> np.ndarray:
+        """:meth:`_valid`'s rows, computed: the new candidates get a row and a uniform posterior."""
         cands = self.candidates.setdefault(task, [])
         index = self.index.setdefault(task, {})
         rows = []
