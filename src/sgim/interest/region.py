@@ -133,32 +133,25 @@ class Region:
             self.interest[s] = abs(sum(last) / c)
 
     def best_cut(self, window: int, candidate_cuts: int) -> tuple[int, float]:
-        """(dimension, value) of the best split (see the module docstring).  Per dimension, every candidate
-        cut at once: the last ``window`` points of a side are those whose rank from the end among the
-        side's points is below ``window``."""
+        """(dimension, value) of the best split (see the module docstring).  Every candidate cut of every
+        dimension at once, each dimension's cuts in ascending order (a repeated quantile scores as its first
+        copy, so the first best is the cut np.unique would give): the last ``window`` points of a side are
+        those whose rank from the end among the side's points is below ``window``; the first best cut in
+        (dimension, value) order wins."""
         g = self.points
         p = self.samples
         n = len(p)
-        best, cut = 0.0, None
-        quantiles = np.quantile(g, np.linspace(0, 1, candidate_cuts + 2)[1:-1], axis=0)   # (cuts, dims)
-        for j in range(g.shape[1]):
-            col = g[:, j]
-            values = np.unique(quantiles[:, j])
-            left = col[None, :] < values[:, None]                      # (cuts, n)
-            nl = left.sum(axis=1)
-            valid = (nl > 0) & (nl < n)
-            if not valid.any():
-                continue
-            scores = np.zeros(len(values))
-            sides = []
-            for side in (left, ~left):
-                recent = side & (np.cumsum(side[:, ::-1], axis=1)[:, ::-1] <= window)
-                count = recent.sum(axis=1)
-                sides.append(np.abs((recent * p).sum(axis=1) / np.maximum(count, 1)))
-            scores[valid] = nl[valid] * (n - nl[valid]) * np.abs(sides[0][valid] - sides[1][valid])
-            i = int(np.argmax(scores))
-            if scores[i] > best:
-                best, cut = float(scores[i]), (j, float(values[i]))
+        values = np.sort(np.quantile(g, np.linspace(0, 1, candidate_cuts + 2)[1:-1], axis=0).T, axis=1)  # (dims, cuts)
+        left = np.less(g.T[:, None, :], values[:, :, None], order="C")   # (dims, cuts, n); rows contiguous, so
+        # every sum below over a row is numpy's pairwise sum of that row, as for one dimension's (cuts, n)
+        nl = left.sum(axis=2)
+        sides = []
+        for side in (left, ~left):
+            recent = side & (np.cumsum(side[..., ::-1], axis=2)[..., ::-1] <= window)
+            sides.append(np.abs((recent * p).sum(axis=2) / np.maximum(recent.sum(axis=2), 1)))
+        scores = np.where((nl > 0) & (nl < n), nl * (n - nl) * np.abs(sides[0] - sides[1]), 0.0)
+        j, i = divmod(int(np.argmax(scores)), scores.shape[1])
+        cut = (j, float(values[j, i])) if scores[j, i] > 0.0 else None
         if cut is None:
             j = int(np.argmax(self.hi - self.lo))
             v = float(np.median(g[:, j]))
