@@ -215,7 +215,7 @@ class ArmPenJoysticks(Environment):
         q_via, q_end = self.arm.joints(a[:3]), self.arm.joints(a[3:])
         qpath = self.arm.joint_path(self.q, q_via, q_end)
         hand = self.arm.hand(qpath)
-        objects = np.vstack([self.pen[None], self.knobs])
+        objects = np.concatenate([self.pen[None], self.knobs])
         held, path = grab(hand, objects, self.grab_radius, _MUST_ENTER)
         if held >= 0:
             if held == 0:
@@ -224,7 +224,7 @@ class ArmPenJoysticks(Environment):
             else:
                 base = self.bases[held - 1]
                 rel = path - base
-                norm = np.linalg.norm(rel, axis=1, keepdims=True)
+                norm = np.sqrt((rel * rel).sum(axis=1, keepdims=True))   # np.linalg.norm(rel, axis=1, keepdims=True)
                 path = base + rel * np.minimum(1.0, self.joystick_range / np.maximum(norm, 1e-300))
                 self.knobs[held - 1] = path[-1]
         self.q = q_end
@@ -235,10 +235,10 @@ class ArmPenJoysticks(Environment):
 
     def _draw(self, path: np.ndarray, trace: dict) -> None:
         """A pen move from a point of the paper to a point of the paper is a stroke: (where it lay, where it is released)."""
-        x0, y0, x1, y1 = self.paper
-        ends = path[[0, -1]]
-        if np.all((ends[:, 0] >= x0) & (ends[:, 0] <= x1) & (ends[:, 1] >= y0) & (ends[:, 1] <= y1)):
-            self.stroke = ends.reshape(-1).copy()
+        x0, y0, x1, y1 = self.paper.tolist()
+        ends = path[0].tolist() + path[-1].tolist()   # plain floats: two points, checked every pen move
+        if x0 <= ends[0] <= x1 and y0 <= ends[1] <= y1 and x0 <= ends[2] <= x1 and y0 <= ends[3] <= y1:
+            self.stroke = np.array(ends)
             if trace:
                 trace["strokes"].append(path)
 

@@ -221,7 +221,7 @@ class Environment(ABC):
         Python: outcomes are a few numbers, checked every episode."""
         tolerance = self.change_tolerance
         changed = False
-        for x, y in zip(np.ravel(value).tolist(), np.ravel(rest).tolist()):
+        for x, y in zip(np.asarray(value).ravel().tolist(), np.asarray(rest).ravel().tolist()):
             if x != x:
                 return False
             if not abs(x - y) <= tolerance:

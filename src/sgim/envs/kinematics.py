@@ -142,12 +142,13 @@ def first_contact(dist: np.ndarray, radius: float, start_dist: float, must_enter
     """
     near = dist <= radius
     if must_enter and start_dist <= radius:
-        left = np.flatnonzero(dist > radius)
-        if left.size == 0:
+        far = dist > radius
+        left = int(far.argmax())             # the first True (argmax of a bool array), 0 when there is none
+        if not far[left]:
             return -1
-        near[: left[0] + 1] = False
-    hits = np.flatnonzero(near)
-    return int(hits[0]) if hits.size else -1
+        near[: left + 1] = False
+    first = int(near.argmax())
+    return first if near[first] else -1
 
 
 def grab(hand: np.ndarray, objects: np.ndarray, radius: float, must_enter) -> tuple[int, np.ndarray | None]:
@@ -159,7 +160,8 @@ def grab(hand: np.ndarray, objects: np.ndarray, radius: float, must_enter) -> tu
     k: ``[o_i, hand[k + 1], ..., hand[-1]]``; it is released at the end.
     """
     dist = segment_distances(hand, objects)
-    start = np.linalg.norm(objects - hand[0], axis=1)
+    offset = objects - hand[0]
+    start = np.sqrt((offset * offset).sum(axis=1))   # np.linalg.norm(offset, axis=1), without its dispatch
     held, k = -1, len(hand)
     for i in range(len(objects)):
         c = first_contact(dist[i], radius, start[i], bool(must_enter[i]))
@@ -167,4 +169,4 @@ def grab(hand: np.ndarray, objects: np.ndarray, radius: float, must_enter) -> tu
             held, k = i, c
     if held < 0:
         return -1, None
-    return held, np.vstack([objects[held], hand[k + 1:]])
+    return held, np.concatenate([objects[held][None], hand[k + 1:]])
