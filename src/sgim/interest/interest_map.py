@@ -244,16 +244,17 @@ class _Weights:
         self._put(i, interest * leaf.volume * (1.0 / cost) if interest > 0 else 0.0)
 
     def _put(self, i: int, value: float) -> None:
-        old = float(self.w[i])
+        w = memoryview(self.w)   # the arrays' items as Python floats, without numpy's scalar indexing
+        old = w[i]
         if value == old:
             return
         self.positive += (value > 0.0) - (old > 0.0)
-        self.w[i] = value
+        w[i] = value
         delta = value - old
-        sums, size = self.sums, len(self.sums)
+        sums, size = memoryview(self.sums), len(self.sums)
         j = i + 1
         while j < size:
-            sums[j] = float(sums[j]) + delta
+            sums[j] += delta
             j += j & -j
 
     def set(self, leaf: Region, k: int, cost: float) -> None:
@@ -275,7 +276,7 @@ class _Weights:
         weight is 0: the first slot whose prefix sum exceeds u * total (u uniform in [0, 1))."""
         if self.positive == 0:
             return None
-        sums, size = self.sums, len(self.sums)
+        sums, size = memoryview(self.sums), len(self.sums)
         total, j = 0.0, size - 1
         while j > 0:                       # prefix sum of every slot
             total += sums[j]
@@ -284,11 +285,11 @@ class _Weights:
         pos, step = 0, 1 << (size - 1).bit_length()
         while step:                        # Fenwick descent: the largest pos with prefix(pos) <= target
             nxt = pos + step
-            if nxt < size and float(sums[nxt]) <= target:
+            if nxt < size and sums[nxt] <= target:
                 pos = nxt
-                target -= float(sums[nxt])
+                target -= sums[nxt]
             step >>= 1
-        w, i = self.w, min(pos, self.n - 1)
+        w, i = memoryview(self.w), min(pos, self.n - 1)
         while i < self.n - 1 and w[i] <= 0.0:   # rounding: never a slot of weight 0
             i += 1
         while w[i] <= 0.0:
