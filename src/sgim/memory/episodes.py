@@ -164,10 +164,14 @@ class Memory(ContextPoints):
     def _index_credit(self, space: str, u: np.ndarray, i: int, procedure: Procedure) -> None:
         """Put episode ``i`` (outcome ``u`` in ``space``, run through ``procedure``) in the procedure indexes
         when a procedure of its tree is credited with it."""
-        credited = procedure if space not in procedure.spaces else self.credit(i, space)
-        if credited is not None:
+        if space in procedure.spaces:
+            node = self._credited_node(i, space)
+            spaces = None if node is None else node[2]
+        else:
+            spaces = procedure.spaces
+        if spaces is not None:
             self.procedure_index[space].add(u, i)
-            key = (space, credited.spaces)
+            key = (space, spaces)
             if key not in self.pair_index:
                 self.pair_index[key] = NNIndex(self.spaces[space].dim, capacity=64)
             self.pair_index[key].add(u, i)
@@ -200,17 +204,24 @@ class Memory(ContextPoints):
     def credit(self, i: int, space: str) -> Procedure | None:
         """The procedure of episode ``i``'s tree credited with its outcome in ``space`` (see the module
         docstring), or None (a plain action, or no node decomposes ``space`` into other spaces)."""
+        node = self._credited_node(i, space)
+        if node is None:
+            return None
+        nested, row, names = node
+        goals = self.nested_goals if nested else self.procedure_goals
+        return Procedure(names, tuple(goals[row, j, : self.spaces[n].dim].copy() for j, n in enumerate(names)))
+
+    def _credited_node(self, i: int, space: str) -> tuple[bool, int, tuple[str, ...]] | None:
+        """The node of :meth:`credit`: (nested, its row, its subgoal spaces), or None."""
         code = self._space_code[space]
         nested, row = False, int(i)
         for _ in range(64):   # a tree is finite; the bound only guards against a corrupted memory
             codes = (self.nested_spaces if nested else self.procedure_spaces)[row].tolist()
-            length = sum(c >= 0 for c in codes)
+            length = len(codes) - codes.count(-1)   # a node's spaces come first, then -1
             if length == 0:
                 return None
             if code not in codes[:length]:
-                goals = self.nested_goals if nested else self.procedure_goals
-                names = tuple(self.names[c] for c in codes[:length])
-                return Procedure(names, tuple(goals[row, j, : self.spaces[n].dim].copy() for j, n in enumerate(names)))
+                return nested, row, tuple(self.names[c] for c in codes[:length])
             last = length - 1 - codes[:length][::-1].index(code)
             child = int((self.nested_means if nested else self.subgoal_means)[row, last])
             if child == -1:
