@@ -15,6 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def norms(v: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Euclidean norms along ``axis``, ``sqrt(sum v^2)``: the numbers of ``np.linalg.norm(v, axis=axis)`` without
+    its checks (hot paths take thousands of norms of a few rows)."""
+    return np.sqrt(np.add.reduce(v * v, axis=axis))
+
+
 @dataclass(frozen=True)
 class Box:
     """An axis-aligned box of R^dim with bounds ``low`` and ``high``."""

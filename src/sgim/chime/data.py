@@ -34,8 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..memory.index import NNIndex
-from ..spaces import ActionSpace, OutcomeSpace
-from .models import ACTIONS, ModelSpec, beside, features, local_linear, norms
+from ..spaces import ActionSpace, OutcomeSpace, norms
+from .models import ACTIONS, ModelSpec, beside, features, local_linear
 
 SPREAD_SAMPLE = 200   # data points sampled to measure a model's typical neighbourhood size
 FITS = ("at", "b", "J", "noise", "radius", "span")   # the columns of the local-fit cache (see ModelData.fits)

@@ -51,7 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..memory.index import first_k
-from .models import beside, local_linear, norms, started
+from ..spaces import norms
+from .models import beside, local_linear, started
 
 CHECKED = 3   # direct candidates checked with a fit around themselves
 VIA = 4       # contexts to reach: the VIA * k data points whose output is nearest the target

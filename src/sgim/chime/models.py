@@ -114,12 +114,6 @@ def features(store, spec: ModelSpec, rows: np.ndarray):
 
 
 # ------------------------------------------------------------ local regression
-def norms(v: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Euclidean norms along ``axis``, ``sqrt(sum v^2)``: the numbers of ``np.linalg.norm(v, axis=axis)`` without
-    its checks (the planner takes thousands of norms of a few rows)."""
-    return np.sqrt(np.add.reduce(v * v, axis=axis))
-
-
 def beside(s: np.ndarray, c: np.ndarray) -> np.ndarray:
     """The rows (s, c_i), (m, ds + dc): the context ``s`` (ds,) beside each row of ``c`` (m, dc)."""
     x = np.empty((len(c), s.size + c.shape[1]))

@@ -39,7 +39,8 @@ import numpy as np
 
 from ..competence import normalised_distance
 from .inverse import Proposal, context_now, propose, propose_direct
-from .models import ACTIONS, beside, norms
+from ..spaces import norms
+from .models import ACTIONS, beside
 
 
 class Actuator:

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..spaces import ActionSpace, OutcomeSpace
+from ..spaces import ActionSpace, OutcomeSpace, norms
 from ..config import ConfigError, between, box, each
 from .base import EnvParam, Environment, Observation, teacher
 from .kinematics import PlanarArm, grab, uniform_disc
@@ -224,7 +224,7 @@ class ArmPenJoysticks(Environment):
             else:
                 base = self.bases[held - 1]
                 rel = path - base
-                norm = np.sqrt((rel * rel).sum(axis=1, keepdims=True))   # np.linalg.norm(rel, axis=1, keepdims=True)
+                norm = norms(rel, 1)[:, None]
                 path = base + rel * np.minimum(1.0, self.joystick_range / np.maximum(norm, 1e-300))
                 self.knobs[held - 1] = path[-1]
         self.q = q_end

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spaces import norms
+
 
 class PlanarArm:
     """A planar arm with relative revolute joints (see the module docstring)."""
@@ -160,8 +162,7 @@ def grab(hand: np.ndarray, objects: np.ndarray, radius: float, must_enter) -> tu
     k: ``[o_i, hand[k + 1], ..., hand[-1]]``; it is released at the end.
     """
     dist = segment_distances(hand, objects)
-    offset = objects - hand[0]
-    start = np.sqrt((offset * offset).sum(axis=1))   # np.linalg.norm(offset, axis=1), without its dispatch
+    start = norms(objects - hand[0], 1)
     held, k = -1, len(hand)
     for i in range(len(objects)):
         c = first_contact(dist[i], radius, start[i], bool(must_enter[i]))
