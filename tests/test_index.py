@@ -77,6 +77,25 @@ def test_nearest_is_query_of_one_bit_for_bit(n, dim, seed):
                 assert (qd[0, 0], qid[0, 0]) == (d, id_)
 
 
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(1, 600), dim=st.integers(1, 3), k=st.integers(2, 40), seed=st.integers(0, 2**31))
+def test_one_query_is_the_rows_query_bit_for_bit(n, dim, k, seed):
+    """The single-query path (a 1-D query, k > 1) gives the rows path's answer: the same distances, the same
+    ids in the same order, ties (a coarse grid) and buffers of every size included."""
+    rng = np.random.default_rng(seed)
+    pts = np.round(rng.random((n, dim)), 1)
+    index = NNIndex(dim, capacity=4, min_buffer=16)
+    for i, p in enumerate(pts):
+        index.add(p, 1000 + i)
+        if i % 23 == 0:
+            for x in np.round(rng.random((4, dim)), 1):
+                d, ids = index.query(x, k)
+                rd, rids = index.query(x[None, :], k)
+                assert d.tobytes() == rd.tobytes() and ids.tolist() == rids.tolist()
+                sd, sids = _query_one_by_sort(index, x, k)
+                assert d[0].tolist() == sd.tolist() and ids[0].tolist() == sids.tolist()
+
 @settings(max_examples=20, deadline=None)
 @given(n=st.integers(1, 400), dim=st.integers(1, 3), k=st.integers(2, 9), seed=st.integers(0, 2**31))
 def test_nearest_distance_reuses_the_last_query_only_while_the_index_is_unchanged(n, dim, k, seed):

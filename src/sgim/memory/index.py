@@ -158,15 +158,17 @@ class NNIndex:
 
         The same answer as ``query(x, 1)`` (the tree wins a tie with the buffer, and the buffer's
         first point a tie within it), without the merge and the sort of :meth:`query`: the per-episode path."""
+        n, nt = self.n, self.n_tree
         best_d, best_i = np.inf, -1
-        if self.tree is not None:
+        if nt:
             best_d, best_i = self.tree.query(x)
-        if self.n > self.n_tree:
-            diff = self.points[self.n_tree: self.n] - x
+        if n > nt:
+            diff = self.points[nt:n] - x
             d = np.sqrt(np.einsum("bj,bj->b", diff, diff))
             j = int(d.argmin())
-            if d[j] < best_d or best_i < 0:
-                best_d, best_i = d[j], self.n_tree + j
+            dj = float(d[j])
+            if dj < best_d or best_i < 0:
+                best_d, best_i = dj, nt + j
         if best_i < 0:
             return np.inf, -1
         return float(best_d), int(self.ids[best_i])
@@ -206,21 +208,35 @@ class NNIndex:
         return best_d[:, None], self.ids[best_i][:, None]
 
     def _query_one(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """One query point: the same answer as :meth:`query`, with less overhead (the per-episode path)."""
-        k = min(int(k), self.n)
+        """One query point: the same answer as :meth:`query` (the tree's k nearest, then the buffer points nearer
+        than the k-th of them sorted in, the tree winning a tie), on 1-D arrays (the per-episode path)."""
+        n, nt = self.n, self.n_tree
+        k = min(int(k), n)
         if k <= 0:
             return np.empty(0), np.empty(0, dtype=np.int64)
         if k == 1:
             d1, i1 = self.nearest(x)
             return np.array([d1]), np.array([i1], dtype=np.int64)
-        d, i = self._tree_query(x[None, :], k)
-        if self.n > self.n_tree:
-            diff = self.points[self.n_tree: self.n] - x
-            d, i = self._merge(d, i, np.sqrt(np.einsum("bj,bj->b", diff, diff))[None, :], k)
-        d, ids = d[0], self.ids[i[0]]
-        self._last = (self.n, x.tobytes(), float(d[0]), int(ids[0]))
+        if nt:
+            kt = min(k, nt)
+            d, i = self.tree.query(x[None, :], k=kt)
+            d, i = d.reshape(kt), i.reshape(kt)
+        else:
+            kt, d, i = 0, np.empty(0), np.empty(0, dtype=np.int64)
+        if n > nt:
+            diff = self.points[nt:n] - x
+            db = np.sqrt(np.einsum("bj,bj->b", diff, diff))
+            b = np.flatnonzero(db < d[-1]) if kt == k else None
+            if b is None or b.size:
+                if b is None:
+                    d, i = np.concatenate((d, db)), np.concatenate((i, np.arange(nt, n)))
+                else:
+                    d, i = np.concatenate((d, db[b])), np.concatenate((i, nt + b))
+                order = first_k(d[None, :], k)[0]
+                d, i = d[order], i[order]
+        ids = self.ids[i]
+        self._last = (n, x.tobytes(), float(d[0]), int(ids[0]))
         return d, ids
-
 
 def first_k(d: np.ndarray, k: int) -> np.ndarray:
     """The columns of the k smallest entries of each row of ``d``, in the order of a stable sort (by value, then
