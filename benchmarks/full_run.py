@@ -5,8 +5,14 @@
 Two runs of the same command in this process: one timed (wall clock and CPU time, no
 profiler), one under cProfile, whose time is split into environment,
 inference (nearest neighbours, procedures, strategies), interest map,
-evaluation, checkpoints and the rest.  Writes benchmarks/results/full_run.md
-with the machine, load and command.  Target: under 60 s on one core.
+evaluation, checkpoints and the rest.  Writes benchmarks/results/full_run_profile.md
+with the machine, load and command (full_run.md holds the sittings, written by hand).  Target: under 60 s on one core.
+
+    python benchmarks/full_run.py --algo im-pb,sgim-pb --before <src of another checkout> --repeats 3
+
+compares two checkouts in one sitting: each repeat runs every algorithm timed (no profiler) once with
+``--before``'s code and once with this checkout's, taking turns, each in its own process; the least CPU
+time of the repeats is compared (as ``timeit`` does).  Writes benchmarks/results/full_run_sitting.md.
 """
 
 from __future__ import annotations
@@ -16,7 +22,9 @@ import cProfile
 import os
 import platform
 import pstats
+import json
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -65,14 +73,77 @@ def split(stats: pstats.Stats) -> tuple[dict[str, float], float]:
     return parts, total
 
 
+def machine() -> str:
+    cpu = next((l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
+                if l.startswith("model name")), "unknown") if Path("/proc/cpuinfo").exists() else "unknown"
+    import numpy
+
+    return f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}"
+
+
+def commit_of(src: str) -> str:
+    """The short commit of the checkout holding ``src`` ("not a git checkout" otherwise)."""
+    done = subprocess.run(["git", "-C", src, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    return done.stdout.strip() if done.returncode == 0 else "not a git checkout"
+
+
+def sitting(a) -> None:
+    """--before: the two checkouts' timed runs taking turns, the least CPU time of the repeats compared."""
+    checkouts = {"before": str(Path(a.before).resolve()), "after": str(HERE.parent / "src")}
+    algos = a.algo.split(",")
+    cpu: dict[tuple[str, str], list[float]] = {(al, c): [] for al in algos for c in checkouts}
+    loads = [os.getloadavg()[0]]
+    for r in range(a.repeats):
+        for al in algos:
+            for label, src in checkouts.items():
+                done = subprocess.run([sys.executable, __file__, "--timed-only", "--algo", al, "--episodes",
+                                       str(a.episodes), "--eval-every", str(a.eval_every)], check=True,
+                                      capture_output=True, text=True, env={**os.environ, "PYTHONPATH": src})
+                cpu[al, label].append(json.loads(done.stdout.strip().splitlines()[-1])["cpu"])
+                loads.append(os.getloadavg()[0])
+                print(f"repeat {r + 1}: {al} {label} {cpu[al, label][-1]:.1f} s CPU", flush=True)
+    lines = ["# Full-run time: two checkouts in one sitting", "",
+             f"Command: `python benchmarks/full_run.py {' '.join(sys.argv[1:])}`", "",
+             f"Machine: {machine()}; load average {min(loads):.2f} to {max(loads):.2f} during the sitting "
+             "(each run uses one core).", "",
+             f"Before: `{checkouts['before']}` ({commit_of(checkouts['before'])}); after: `{checkouts['after']}` "
+             f"({commit_of(checkouts['after'])}).  {a.episodes} episodes of Setup1, "
+             f"evaluation every {a.eval_every} (600 test goals), checkpoints every 1,000 episodes, seed 0; "
+             f"{a.repeats} repeats, the checkouts taking turns; CPU time of each run's process.", "",
+             "| algorithm | before: least CPU s | after: least CPU s | episodes/s, after / before | every repeat (before; after) |",
+             "|---|---|---|---|---|"]
+    for al in algos:
+        b, f = min(cpu[al, "before"]), min(cpu[al, "after"])
+        every = ", ".join(f"{x:.1f}" for x in cpu[al, "before"]) + "; " + ", ".join(f"{x:.1f}" for x in cpu[al, "after"])
+        lines.append(f"| {al} | {b:.1f} | {f:.1f} | **{b / f:.3f}** | {every} |")
+    out = Path(a.output if a.output_given else HERE / "results" / "full_run_sitting.md")
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(out)
+    print(out.read_text())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", default="sgim-pb")
     parser.add_argument("--episodes", type=int, default=25000)
     parser.add_argument("--eval-every", type=int, default=1000)
-    parser.add_argument("--output", default=str(HERE / "results" / "full_run.md"),
-                        help="results file (to compare two checkouts in one sitting, one file each)")
+    parser.add_argument("--output", default=str(HERE / "results" / "full_run_profile.md"),
+                        help="results file (default: full_run_profile.md; with --before, full_run_sitting.md)")
+    parser.add_argument("--before", help="src folder of another checkout: compare it with this one in one sitting")
+    parser.add_argument("--repeats", type=int, default=3, help="with --before: timed runs per checkout and algorithm")
+    parser.add_argument("--timed-only", action="store_true", help=argparse.SUPPRESS)
     a = parser.parse_args()
+    a.output_given = any(x == "--output" or x.startswith("--output=") for x in sys.argv[1:])
+    if a.timed_only:
+        wall, cpu_s = run_once(a.algo, a.episodes, a.eval_every)
+        print(json.dumps({"wall": wall, "cpu": cpu_s}))
+        return
+    if a.before:
+        if not (Path(a.before) / "sgim").is_dir():
+            parser.error(f"--before: {a.before} holds no sgim package (give a checkout's src folder)")
+        sitting(a)
+        return
     load_before = os.getloadavg()
     wall, cpu_s = run_once(a.algo, a.episodes, a.eval_every)
     profiler = cProfile.Profile()
@@ -81,14 +152,10 @@ def main() -> None:
     profiler.disable()
     parts, total = split(pstats.Stats(profiler))
     parts["the rest (loop, competence, logging)"] = max(0.0, total - sum(parts.values()))
-    import numpy
-
-    cpu = next((l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
-                if l.startswith("model name")), "unknown") if Path("/proc/cpuinfo").exists() else "unknown"
     lines = [
         "# Full-run time", "",
         f"Command: `python benchmarks/full_run.py {' '.join(sys.argv[1:])}`".replace("  ", " "), "",
-        f"Machine: {os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}; "
+        f"Machine: {machine()}; "
         f"load average before {load_before[0]:.2f}, after {os.getloadavg()[0]:.2f} (the run uses one core).", "",
         f"{a.algo} on arm-pen-joysticks, {a.episodes} episodes, evaluation every {a.eval_every} "
         f"(600 test goals each), checkpoints every 1,000 episodes:", "",
