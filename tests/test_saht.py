@@ -124,34 +124,55 @@ def test_a_plan_better_than_anything_known_is_kept_as_a_procedure(chain):
 
 
 def chooser_decisions(learner, task, goals):
-    """Per goal: (replayed, the recorded means, whether it started from the reset state, plan cost)."""
-    recorded = learner.resolver.best_actions(task, learner.env.outcome_spaces[task].normalise(goals),
-                                             learner.max_primitives)
+    """Per goal: (replayed, the least costly recorded candidate, the recorded episode or a recorded prefix,
+    that started from the reset state (None without one), plan cost)."""
+    goals_u = learner.env.outcome_spaces[task].normalise(goals)
+    recorded = learner.resolver.best_actions(task, goals_u, learner.max_primitives)
+    prefixes = learner.models.prefix_means(task, goals_u, learner.k, learner.max_primitives)
     env = learner.env.clone()
     env.set_state(learner.env.get_state())
     context = env.reset()
     state = env.observe().outcomes
     out = []
-    for r, c in zip(recorded, learner.exploit_means(task, goals)):
-        out.append((c.source is not None, r, learner.models.same_start(r.source, state), c.run.plan_cost(env, context)))
+    for r, more, c in zip(recorded, prefixes, learner.exploit_means(task, goals)):
+        here = [m for m in ([] if r is None else [r]) + more if learner.models.same_start(m.source, state)]
+        best = min(here, key=lambda m: m.cost, default=None)
+        out.append((c.source is not None, best, c.run.plan_cost(env, context)))
         if c.source is not None:
-            assert (c.source, c.cost, len(c.actions)) == (r.source, r.cost, len(r.actions))
+            assert (c.source, c.cost, len(c.actions)) == (best.source, best.cost, len(best.actions))
     return out
 
 
-def test_the_chooser_replays_a_recorded_episode_only_from_its_start_and_when_no_dearer(chain, setup1):
+def test_the_chooser_replays_a_recorded_means_only_from_its_start_and_when_no_dearer(chain, setup1):
     for learner, task in ((chain, "b"), (setup1, "hand")):
         goals = learner.env.outcome_spaces[task].sample(np.random.default_rng(1), 8)
-        for replayed, r, same, plan in chooser_decisions(learner, task, goals):
-            assert replayed == (same and r.cost <= plan)
+        for replayed, best, plan in chooser_decisions(learner, task, goals):
+            assert replayed == (best is not None and best.cost <= plan)
             d, n = learner.models.plan_record(learner, task)
             # a plan is judged in a replay's units: the record's distance penalised by its length
             assert d > 0 and n >= 1 and plan >= d * learner.gamma ** n
-    # the chain's point is drawn anew at every reset: no recorded episode is replayed from elsewhere; Setup1's
-    # arm always starts folded: its recorded episodes are replayed where they cost less
-    assert not any(same for _, _, same, _ in chooser_decisions(chain, "b", np.full((4, 2), 0.5)))
+    # the chain's point is drawn anew at every reset: no recorded means is replayed from elsewhere; Setup1's
+    # arm always starts folded: its recorded means are replayed where they cost less
+    assert not any(best for _, best, _ in chooser_decisions(chain, "b", np.full((4, 2), 0.5)))
     decisions = chooser_decisions(setup1, "hand", setup1.env.outcome_spaces["hand"].sample(np.random.default_rng(2), 8))
-    assert all(same for _, _, same, _ in decisions) and any(replayed for replayed, *_ in decisions)
+    assert all(best is not None for _, best, _ in decisions) and any(replayed for replayed, *_ in decisions)
+
+
+def test_a_recorded_prefix_replayed_from_its_start_reaches_what_its_transitions_recorded(setup1):
+    learner, task = setup1, "hand"
+    space = learner.env.outcome_spaces[task]
+    goals = space.sample(np.random.default_rng(4), 6)
+    prefixes = learner.models.prefix_means(task, space.normalise(goals), learner.k, learner.max_primitives)
+    assert any(prefixes)
+    env = learner.env.clone()
+    for g, found in zip(goals, prefixes):
+        for m in found:
+            assert 1 <= len(m.actions) < learner.memory.n_primitives[m.source]      # strict prefixes only
+            assert m.procedure is None                                              # no procedure credited
+            env.reset()
+            obs = env.execute(m.actions)
+            d = float(normalised_distance(space, g, obs.outcomes[task]))
+            assert m.cost == pytest.approx(d * learner.gamma ** len(m.actions))
 
 
 def test_exploit_gives_the_recorded_actions_where_no_model_plans_and_the_plan_elsewhere(chain):

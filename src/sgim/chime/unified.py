@@ -26,12 +26,19 @@ of the plan's primitives.  Procedure babbling then finds it (``d * gamma^n`` amo
 Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost, decided where the test
 starts (a closed-loop means):
 
-* the recorded episode of least ``d * gamma^n`` among the k nearest outcomes of Omega_T (credited to the
-  procedure of its tree that decomposes T, when one does: a procedure as it was executed), only from the
-  state it started from (every observable within ``chime.change_tolerance``): replayed open loop in another
-  world its d is not known.  On Setup3 after 1,000 episodes the chooser without this rule replayed
-  recorded episodes for 53 % of the robot goals (error 0.139, against 0.005 for the plans alone) and 97 % of
-  cylinder 1's (0.543 against 0.390);
+* a recorded means, replayed: of two kinds of candidates, the least costly (``d * gamma^n``) that started
+  from the state where the test starts: the recorded episode of least cost among the k nearest outcomes
+  of Omega_T (credited to the procedure of its tree that decomposes T, when one does: a procedure as it
+  was executed), and the k nearest recorded prefixes (:meth:`UnifiedTasks.prefix_means`: the first j
+  primitives of a recorded episode, whose outcome after them the transitions hold, since every primitive
+  is observed; no procedure credited).  Started from this state: every observable within
+  ``chime.change_tolerance`` of where it was; replayed open loop in another world a means' d is not known.
+  On Setup3 after 1,000 episodes the chooser without this rule replayed recorded episodes for 53 % of the
+  robot goals (error 0.139, against 0.005 for the plans alone) and 97 % of cylinder 1's (0.543 against
+  0.390).  Without the prefixes, only an episode's last outcome was a means:
+  on Setup1 after 25,000 episodes (seed 0) a hand test goal's nearest recorded episode was 0.0030 away
+  (3.6 primitives on average), the one of least cost 0.0033, while the transitions held a prefix 0.0017
+  away, and the prefix of least cost was 0.0020 (1.9 primitives; SAGG-RIAC's one-primitive memory: 0.0027);
 * the plan through the models, in the same units: cost = d_plan * gamma^n_plan, d_plan the distance its
   first step is predicted to leave (the distance now when no model proposes a step) or, when larger, the
   median distance the last ``chime.plan_record`` plans for goals of Omega_T reached, and n_plan the median
@@ -60,7 +67,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..competence import normalised_distance
+from ..competence import length_cost, normalised_distance
+from ..memory.index import NNIndex
 from ..procedures import Means, Resolution
 from ..spaces import Procedure
 from .models import ACTIONS
@@ -145,22 +153,55 @@ class UnifiedTasks(ModelSet):
     def exploit_means(self, learner, space: str, goals: np.ndarray):
         goals = np.atleast_2d(np.asarray(goals, dtype=float))
         sp = learner.env.outcome_spaces[space]
-        recorded = learner.resolver.best_actions(space, sp.normalise(goals), learner.max_primitives)
+        goals_u = sp.normalise(goals)
+        recorded = learner.resolver.best_actions(space, goals_u, learner.max_primitives)
         if not self.models_of(space):
             return recorded
+        prefixes = self.prefix_means(space, goals_u, learner.k, learner.max_primitives)
         floor, length = self.plan_record(learner, space)
         env = learner.env.clone()
         env.set_state(learner.env.get_state())
         context = env.reset()
         p = env.action_space.dim
         out = []
-        for g, known in zip(goals, recorded):
-            choose = _Choose(self, space, g, known, floor, self.params.gamma ** length)
+        for g, known, more in zip(goals, recorded, prefixes):
+            choose = _Choose(self, space, g, ([] if known is None else [known]) + more, floor,
+                             self.params.gamma ** length)
             cost = choose.plan_cost(env, context)
-            if choose.replays(env, context, cost):
-                out.append(Means(known.actions, known.cost, known.procedure, run=choose, source=known.source))
+            replay = choose.replay(env, context, cost)
+            if replay is not None:
+                out.append(Means(replay.actions, replay.cost, replay.procedure, run=choose, source=replay.source))
             else:
                 out.append(Means(np.zeros((0, p)), cost, run=choose))
+        return out
+
+    def prefix_means(self, space: str, goals_u: np.ndarray, k: int, budget: int) -> list[list[Means]]:
+        """For each normalised goal of ``space``, the recorded prefixes among its ``k`` nearest by outcome, each a
+        means of cost d * gamma^j: the first j primitives of a recorded episode (of at most ``budget``), whose
+        j-th moved ``space`` to the outcome the transitions recorded after it, from the episode's start
+        (``source``: its episode id; no procedure credited: a procedure's outcome is its whole episode's).
+        An episode's last primitive is its own outcome, which the memory holds with its credit: only strict
+        prefixes are given here."""
+        store = self.store
+        n = store.n
+        rows = np.flatnonzero(store.changed[space][:n])
+        episode = store.episode[:n]
+        if rows.size:
+            first = np.searchsorted(episode, episode[rows])          # episodes are recorded in order
+            last = np.searchsorted(episode, episode[rows], side="right") - 1
+            length = rows - first + 1
+            keep = (rows < last) & (length <= budget)
+            rows, first, length = rows[keep], first[keep], length[keep]
+        if rows.size == 0:
+            return [[] for _ in goals_u]
+        sp = self.spaces[space]
+        index = NNIndex(sp.dim)
+        index.add_many(sp.normalise(store.after[space][rows]), np.arange(rows.size), whole=True)
+        dist, found = index.query(np.atleast_2d(goals_u), k)
+        out = []
+        for d, js in zip(dist, found):
+            out.append([Means(store.action[first[j]: rows[j] + 1].copy(), float(length_cost(di, length[j], self.params.gamma)),
+                              source=int(episode[rows[j]])) for di, j in zip(d, js)])
         return out
 
     def same_start(self, episode: int, state: dict) -> bool:
@@ -222,15 +263,21 @@ class UnifiedTasks(ModelSet):
 
 
 class _Choose:
-    """The exploitation chooser of one goal, decided in the world where the test starts: replay the recorded
-    episode ``known`` (cost d * gamma^n) when it started from this very state and costs no more than the
-    plan, else plan through the models (cost: the larger of the predicted first step and ``floor``, times
-    ``penalty`` = gamma^n_plan)."""
+    """The exploitation chooser of one goal, decided in the world where the test starts: replay the least
+    costly of the recorded ``candidates`` (each of cost d * gamma^n: the recorded episode, the recorded
+    prefixes) that started from this very state, when it costs no more than the plan, else plan through the
+    models (cost: the larger of the predicted first step and ``floor``, times ``penalty`` = gamma^n_plan)."""
 
-    def __init__(self, models: UnifiedTasks, space: str, goal: np.ndarray, known: Means | None, floor: float,
+    def __init__(self, models: UnifiedTasks, space: str, goal: np.ndarray, candidates: list[Means], floor: float,
                  penalty: float = 1.0) -> None:
-        self.models, self.space, self.goal, self.known = models, space, goal, known
+        self.models, self.space, self.goal = models, space, goal
+        self.candidates = sorted(candidates, key=lambda m: m.cost)   # stable: the recorded episode first at a tie
         self.floor, self.penalty = float(floor), float(penalty)
+
+    @property
+    def known(self) -> Means | None:
+        """The least costly recorded candidate, wherever it started."""
+        return self.candidates[0] if self.candidates else None
 
     def plan_cost(self, env, context: dict) -> float:
         act = Actuator(env, context, self.models.params.max_plan_length)
@@ -238,12 +285,22 @@ class _Choose:
         prop = Planner(self.models).best_proposal(self.space, act, self.goal)
         return self.penalty * max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
 
+    def replay(self, env, context: dict, plan_cost: float | None = None) -> Means | None:
+        """The recorded candidate replayed here, or None (``plan_cost``: the plan's, when already known)."""
+        state = env.observe().outcomes
+        for known in self.candidates:
+            if self.models.same_start(known.source, state):
+                if known.cost <= (self.plan_cost(env, context) if plan_cost is None else plan_cost):
+                    return known
+                return None
+        return None
+
     def replays(self, env, context: dict, plan_cost: float | None = None) -> bool:
-        """Whether the recorded episode is replayed here (``plan_cost``: the plan's, when already known)."""
-        return (self.known is not None and self.models.same_start(self.known.source, env.observe().outcomes)
-                and self.known.cost <= (self.plan_cost(env, context) if plan_cost is None else plan_cost))
+        """Whether a recorded candidate is replayed here."""
+        return self.replay(env, context, plan_cost) is not None
 
     def __call__(self, env, context: dict):
-        if self.replays(env, context):
-            return self.known.actions, env.execute(self.known.actions)
+        known = self.replay(env, context)
+        if known is not None:
+            return known.actions, env.execute(known.actions)
         return _Exploit(self.models, self.space, self.goal)(env, context)
