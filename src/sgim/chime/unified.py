@@ -274,11 +274,6 @@ class _Choose:
         self.candidates = sorted(candidates, key=lambda m: m.cost)   # stable: the recorded episode first at a tie
         self.floor, self.penalty = float(floor), float(penalty)
 
-    @property
-    def known(self) -> Means | None:
-        """The least costly recorded candidate, wherever it started."""
-        return self.candidates[0] if self.candidates else None
-
     def plan_cost(self, env, context: dict) -> float:
         act = Actuator(env, context, self.models.params.max_plan_length)
         d_now = float(normalised_distance(self.models.spaces[self.space], self.goal, act.state[self.space]))
@@ -294,10 +289,6 @@ class _Choose:
                     return known
                 return None
         return None
-
-    def replays(self, env, context: dict, plan_cost: float | None = None) -> bool:
-        """Whether a recorded candidate is replayed here."""
-        return self.replay(env, context, plan_cost) is not None
 
     def __call__(self, env, context: dict):
         known = self.replay(env, context)
