@@ -19,10 +19,9 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import os
-import platform
-import pstats
 import json
+import os
+import pstats
 import shutil
 import subprocess
 import sys
@@ -31,6 +30,9 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from report import host  # noqa: E402
 
 # parts of the run, as (name, file fragment, function name, caller file fragment or None): the cumulative
 # time of that function (when called from that caller) is the part's time
@@ -73,14 +75,6 @@ def split(stats: pstats.Stats) -> tuple[dict[str, float], float]:
     return parts, total
 
 
-def machine() -> str:
-    cpu = next((l.split(":", 1)[1].strip() for l in Path("/proc/cpuinfo").read_text().splitlines()
-                if l.startswith("model name")), "unknown") if Path("/proc/cpuinfo").exists() else "unknown"
-    import numpy
-
-    return f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {numpy.__version__}"
-
-
 def commit_of(src: str) -> str:
     """The short commit of the checkout holding ``src`` ("not a git checkout" otherwise)."""
     done = subprocess.run(["git", "-C", src, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
@@ -104,7 +98,7 @@ def sitting(a) -> None:
                 print(f"repeat {r + 1}: {al} {label} {cpu[al, label][-1]:.1f} s CPU", flush=True)
     lines = ["# Full-run time: two checkouts in one sitting", "",
              f"Command: `python benchmarks/full_run.py {' '.join(sys.argv[1:])}`", "",
-             f"Machine: {machine()}; load average {min(loads):.2f} to {max(loads):.2f} during the sitting "
+             f"Machine: {host()}; load average {min(loads):.2f} to {max(loads):.2f} during the sitting "
              "(each run uses one core).", "",
              f"Before: `{checkouts['before']}` ({commit_of(checkouts['before'])}); after: `{checkouts['after']}` "
              f"({commit_of(checkouts['after'])}).  {a.episodes} episodes of Setup1, "
@@ -116,7 +110,7 @@ def sitting(a) -> None:
         b, f = min(cpu[al, "before"]), min(cpu[al, "after"])
         every = ", ".join(f"{x:.1f}" for x in cpu[al, "before"]) + "; " + ", ".join(f"{x:.1f}" for x in cpu[al, "after"])
         lines.append(f"| {al} | {b:.1f} | {f:.1f} | **{b / f:.3f}** | {every} |")
-    out = Path(a.output if a.output_given else HERE / "results" / "full_run_sitting.md")
+    out = Path(a.output or HERE / "results" / "full_run_sitting.md")
     tmp = out.with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")
     tmp.replace(out)
@@ -128,13 +122,12 @@ def main() -> None:
     parser.add_argument("--algo", default="sgim-pb")
     parser.add_argument("--episodes", type=int, default=25000)
     parser.add_argument("--eval-every", type=int, default=1000)
-    parser.add_argument("--output", default=str(HERE / "results" / "full_run_profile.md"),
+    parser.add_argument("--output",
                         help="results file (default: full_run_profile.md; with --before, full_run_sitting.md)")
     parser.add_argument("--before", help="src folder of another checkout: compare it with this one in one sitting")
     parser.add_argument("--repeats", type=int, default=3, help="with --before: timed runs per checkout and algorithm")
     parser.add_argument("--timed-only", action="store_true", help=argparse.SUPPRESS)
     a = parser.parse_args()
-    a.output_given = any(x == "--output" or x.startswith("--output=") for x in sys.argv[1:])
     if a.timed_only:
         wall, cpu_s = run_once(a.algo, a.episodes, a.eval_every)
         print(json.dumps({"wall": wall, "cpu": cpu_s}))
@@ -155,7 +148,7 @@ def main() -> None:
     lines = [
         "# Full-run time", "",
         f"Command: `python benchmarks/full_run.py {' '.join(sys.argv[1:])}`".replace("  ", " "), "",
-        f"Machine: {machine()}; "
+        f"Machine: {host()}; "
         f"load average before {load_before[0]:.2f}, after {os.getloadavg()[0]:.2f} (the run uses one core).", "",
         f"{a.algo} on arm-pen-joysticks, {a.episodes} episodes, evaluation every {a.eval_every} "
         f"(600 test goals each), checkpoints every 1,000 episodes:", "",
@@ -170,7 +163,7 @@ def main() -> None:
 
     lines.insert(3, f"sgim: `{Path(sgim.__file__).parent}`")
     lines.insert(4, "")
-    out = Path(a.output)
+    out = Path(a.output or HERE / "results" / "full_run_profile.md")
     out.write_text("\n".join(lines) + "\n")
     print(out.read_text())
 

@@ -45,8 +45,8 @@ def write_results(path: Path, text: str) -> Path:
     return path
 
 
-def machine() -> str:
-    """Cores, CPU model, Python and numpy versions, and the load average now (the machine is shared)."""
+def host() -> str:
+    """Cores, CPU model, Python and numpy versions."""
     import os
     import platform
 
@@ -58,9 +58,15 @@ def machine() -> str:
                 break
     except OSError:
         pass
+    return f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def machine() -> str:
+    """:func:`host` and the load average now (the machine is shared)."""
+    import os
+
     load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
-    return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {np.__version__}; "
-            f"load average at the end {load[0]:.2f}")
+    return f"{host()}; load average at the end {load[0]:.2f}"
 
 
 def _runs(root: Path, algos: list[str]) -> dict[str, list]:

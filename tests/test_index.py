@@ -77,7 +77,6 @@ def test_nearest_is_query_of_one_bit_for_bit(n, dim, seed):
                 assert (qd[0, 0], qid[0, 0]) == (d, id_)
 
 
-
 @settings(max_examples=30, deadline=None)
 @given(n=st.integers(1, 600), dim=st.integers(1, 3), k=st.integers(2, 40), seed=st.integers(0, 2**31))
 def test_one_query_is_the_rows_query_bit_for_bit(n, dim, k, seed):
@@ -95,6 +94,7 @@ def test_one_query_is_the_rows_query_bit_for_bit(n, dim, k, seed):
                 assert d.tobytes() == rd.tobytes() and ids.tolist() == rids.tolist()
                 sd, sids = _query_one_by_sort(index, x, k)
                 assert d[0].tolist() == sd.tolist() and ids[0].tolist() == sids.tolist()
+
 
 @settings(max_examples=20, deadline=None)
 @given(n=st.integers(1, 400), dim=st.integers(1, 3), k=st.integers(2, 9), seed=st.integers(0, 2**31))

@@ -226,17 +226,15 @@ class NNIndex:
         if n > nt:
             diff = self.points[nt:n] - x
             db = np.sqrt(np.einsum("bj,bj->b", diff, diff))
-            b = np.flatnonzero(db < d[-1]) if kt == k else None
-            if b is None or b.size:
-                if b is None:
-                    d, i = np.concatenate((d, db)), np.concatenate((i, np.arange(nt, n)))
-                else:
-                    d, i = np.concatenate((d, db[b])), np.concatenate((i, nt + b))
+            b = np.flatnonzero(db < d[-1]) if kt == k else np.arange(n - nt)   # with fewer than k in the tree: all
+            if b.size:
+                d, i = np.concatenate((d, db[b])), np.concatenate((i, nt + b))
                 order = first_k(d[None, :], k)[0]
                 d, i = d[order], i[order]
         ids = self.ids[i]
         self._last = (n, x.tobytes(), float(d[0]), int(ids[0]))
         return d, ids
+
 
 def first_k(d: np.ndarray, k: int) -> np.ndarray:
     """The columns of the k smallest entries of each row of ``d``, in the order of a stable sort (by value, then
