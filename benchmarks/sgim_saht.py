@@ -40,20 +40,29 @@ from report import machine, write_results  # noqa: E402
 SETUPS = {
     "1": dict(env="arm-pen-joysticks", top=("drawing", "character"), simple="hand",
               order=[["hand"], ["pen", "joystick1", "joystick2"], ["drawing", "character"]],
-              decompositions={"drawing": [("pen",)], "character": [("joystick1",), ("joystick2",)]}),
+              decompositions={"drawing": [("pen",)], "character": [("joystick1",), ("joystick2",)]},
+              built_on={"pen": [("hand",)], "joystick1": [("hand",)], "joystick2": [("hand",)], "drawing": [("pen",)],
+                        "character": [("joystick1", "joystick2")]}),
     "2": dict(env="arm-sounds", top=("tune", "blue_sound", "green_sound"), simple="hand",
               order=[["hand"], ["blue", "green"], ["blue_sound", "green_sound"], ["tune"]],
               decompositions={"blue_sound": [("blue", "hand")], "green_sound": [("green", "hand")],
-                              "tune": [("blue_sound",), ("green_sound",)]}),
+                              "tune": [("blue_sound",), ("green_sound",)]},
+              built_on={"blue": [("hand",)], "green": [("hand",)], "blue_sound": [("blue", "hand")],
+                        "green_sound": [("green", "hand")], "tune": [("blue_sound", "green_sound")]}),
     "3": dict(env="mobile-push", top=("cylinder1", "cylinder2", "button"), simple="robot",
               order=[["robot"], ["cylinder1_rel", "cylinder2_rel", "cylinder1", "cylinder2", "cylinder1_rel_cylinder2",
                                  "cylinder1_rel_button", "cylinder2_rel_button"], ["button"]],
-              decompositions={"cylinder1": [("robot",)], "cylinder2": [("robot",)]}),
+              decompositions={"cylinder1": [("robot",)], "cylinder2": [("robot",)]},
+              built_on={**{k: [("robot",)] for k in ("cylinder1_rel", "cylinder2_rel", "cylinder1", "cylinder2",
+                                                     "cylinder1_rel_cylinder2", "cylinder1_rel_button",
+                                                     "cylinder2_rel_button")},
+                        "button": [("cylinder1",), ("cylinder2",)]}),
 }
 """Per setup: its top tasks, the simple task, the developmental levels (the issue's: hand / robot first;
 pen, objects, joysticks next; drawing, character, sounds, tune, pushes by other objects last; on Setup3 every
-view of a cylinder is a cylinder's level, and the button, pressed by a pushed cylinder, is above) and the
-decompositions it is built on (each a list of alternatives; met when H has an edge task -> every space of one)."""
+view of a cylinder is a cylinder's level, and the button, pressed by a pushed cylinder, is above), the
+decompositions it is built on (each a list of alternatives; met when H has an edge task -> every space of one)
+and, per task, the tasks it is built on (alternatives again: met when every task of one emerged no later)."""
 
 PARTIAL = ["random", "sagg-riac", "im-pb", "sgim-pb", "chime"]
 FOCUS = "sgim-saht"
@@ -140,6 +149,13 @@ def emergence(summary: dict) -> dict[str, int]:
         if e["event"] == "discovered":
             out.setdefault(e["output"], int(e["episode"]))
     return out
+
+
+def built_on_late(at: dict[str, int], built_on: dict) -> list[str]:
+    """The emerged tasks that emerged before every alternative of the tasks they are built on had (a task
+    that never emerged counts as later)."""
+    return [t for t, e in at.items() if t in built_on
+            and not any(all(at.get(b, np.inf) <= e for b in alt) for alt in built_on[t])]
 
 
 def recovered(summary: dict, decompositions: dict) -> dict[str, bool]:
@@ -242,6 +258,13 @@ def report_setup(key: str, root: Path, algos: list[str], costs: dict | None, res
     lines += ["", f"Order respected (no task emerged before one of a lower level; one that never emerged counts "
               f"as later) in {ordered} of {n_seeds} seeds (levels: "
               + "; ".join(f"{i}: {', '.join(l)}" for i, l in enumerate(spec["order"])) + f").  ![timeline]({fig.name})", ""]
+    late = [built_on_late(emergence(r), spec["built_on"]) for r in runs[FOCUS]]
+    lines += ["Built on (a weaker reading, not the issue's: each task emerged no earlier than the tasks it is built "
+              "on, " + "; ".join(f"{t} <- {' or '.join('(' + ', '.join(a) + ')' for a in alts)}"
+                                 for t, alts in spec["built_on"].items())
+              + f") in {sum(not x for x in late)} of {n_seeds} seeds"
+              + "".join(f"; seed {r['seed']}: {', '.join(x)} before what it is built on"
+                        for r, x in zip(runs[FOCUS], late) if x) + ".", ""]
     # 3. merged H
     lines += ["### Done when: the merged H recovers the setup's decompositions (in at least 3 of 5 seeds)", "",
               "| decomposition | seeds where H has it |", "|---|---|"]
