@@ -132,6 +132,7 @@ def test_report_holds_every_figure(small_sweep, tmp_path):
     pngs = {p.name for p in (root / "report").glob("*.png")}
     assert len(pngs) == len(ids) == 6 + shots
     assert "Final test error" in page and "sagg-riac" in page
+    assert "Left out, never asking a teacher: random." in page      # no row of grey "(no teacher)" panels
 
 
 def test_report_skips_what_the_runs_do_not_record(small_sweep, tmp_path):

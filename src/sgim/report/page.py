@@ -271,12 +271,16 @@ def _curves_and_choices(page: _Page, env: str, mine: list[RunInfo]) -> None:
     page.add(f"fig-task-{e}", p, "Task chosen over time: the learner's curriculum.")
     page.html("<h3>Teacher choice per task over time</h3>")
     shares, names = _choices(mine, "teacher", OWN, order=order)
-    if names == [OWN]:
+    asked = {label: by for label, by in shares.items()
+             if any(np.any(part[c] > 0) for _, part in by.values() for c in part if c != OWN)}
+    if not asked:
         page.skip(f"fig-teacher-{e}", "No episode asked a teacher in these runs (the teacher column is empty).")
     else:
-        p = figures.choice_over_time(shares, names, colour, out / f"teacher-choice-{e}.png",
+        p = figures.choice_over_time(asked, names, colour, out / f"teacher-choice-{e}.png",
                                      "share of each teacher among the episodes of each task", "teacher")
-        page.add(f"fig-teacher-{e}", p, "Teacher asked per task over time.")
+        never = [label for label in shares if label not in asked]
+        page.add(f"fig-teacher-{e}", p, "Teacher asked per task over time."
+                 + (f" Left out, never asking a teacher: {', '.join(never)}." if never else ""))
 
 
 def _lengths_and_hierarchy(page: _Page, env: str, mine: list[RunInfo]) -> None:
