@@ -46,7 +46,7 @@ bench-full-run: $(VENV)/.installed
 	$(BIN)/python benchmarks/full_run.py
 .PHONY: bench-scaling
 bench-scaling: $(VENV)/.installed
-	$(BIN)/python benchmarks/scaling.py --algorithms sagg-riac,im-pb --max 1000000
+	$(BIN)/python benchmarks/scaling.py --algorithms sagg-riac,im-pb,sgim-pb --max 1000000
 
 .PHONY: bench-chime
 bench-chime: $(VENV)/.installed

@@ -1,6 +1,6 @@
 """Scaling with memory size: episodes/s per stretch of episodes and peak memory, evaluation off (issue 6, part 2).
 
-    make bench-scaling         # = python benchmarks/scaling.py --algorithms sagg-riac,im-pb --max 1000000
+    make bench-scaling         # = python benchmarks/scaling.py --algorithms sagg-riac,im-pb,sgim-pb --max 1000000
     python benchmarks/scaling.py --algorithms sagg-riac --max 1000000
 
 Each algorithm runs in its own process (so peak RSS is its own) on
@@ -50,7 +50,7 @@ def child(algo: str, maximum: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algorithms", default="sagg-riac,im-pb")
+    parser.add_argument("--algorithms", default="sagg-riac,im-pb,sgim-pb")
     parser.add_argument("--max", type=int, default=1_000_000)
     parser.add_argument("--rerun", action="store_true", help="do not reuse finished runs")
     parser.add_argument("--child", default="")
