@@ -107,6 +107,12 @@ def _files(contents: dict):
     return make
 
 
+def _npy(rel: str):
+    def make(tmp: Path) -> None:
+        np.save(tmp / rel, np.zeros((1, 2)))
+    return make
+
+
 def _symlink(rel: str, target: str):
     def make(tmp: Path) -> None:
         os.symlink(tmp / target, tmp / rel)
@@ -212,6 +218,10 @@ CASES = [
      "--actions: a compound action is outside the action bounds"),
     ("demo-unknown-space", None, ["render", "--env", ENV, "--demo", "ink", "--out", "{tmp}/x.png"], 2,
      "--demo: unknown outcome space 'ink'"),
+    ("goals-npy", _npy("g.npy"),
+     [*RUN, "--goals", "{tmp}/g.npy", "--out", "{tmp}/o"], 2,
+     "a single .npy array, not a .npz of goal arrays named by outcome space"),
+    ("goals-folder", _folder("gd"), [*RUN, "--goals", "{tmp}/gd", "--out", "{tmp}/o"], 2, "gd: not a regular file"),
     # (14) sweep files
     ("sweep-not-utf8", _file("s.toml", b"[sweep]\nenvs = [\"\xff\"]\n"), ["sweep", "{tmp}/s.toml"], 2, "is not UTF-8"),
     ("sweep-missing-file", None, ["sweep", "{tmp}/none.toml"], 2, "cannot read"),
@@ -313,6 +323,12 @@ DAMAGES = {
     "config-not-utf8": ("config.toml", b"[run]\nenv = \"\xff\"\n", "config.toml is not UTF-8 text"),
     "config-not-toml": ("config.toml", b"[run\n", "config.toml is not valid TOML"),
     "config-run-5": ("config.toml", b"run = 5\n", "config.toml has no [run] table"),
+    "summary-empty-object": ("summary.json", b"{}", "summary.json: episodes is missing or not a number"),
+    "summary-speed-text": ("summary.json", b'{"episodes": 30, "episodes_per_s": "abc"}',
+                           "summary.json: episodes_per_s is not a number"),
+    "summary-hierarchy-list": ("summary.json", b'{"episodes": 30, "hierarchy": {"pen": [1]}}',
+                               "summary.json: hierarchy is not an object of objects of numbers"),
+    "goal-distances-truncated": ("goal_distances.parquet", b"PAR1", "goal_distances.parquet is not a readable Parquet"),
 }
 
 

@@ -78,6 +78,8 @@ def test_auto_bounds_hold_what_exploration_reaches():
     ({"bounds": {"fingertip": [[0.0], [1.0]]}}, "env.bounds: 'fingertip' needs 2 finite lows"),
     ({"joint_ranges": {"joint1": [1.0, -1.0]}}, "env.joint_ranges: 'joint1' needs [low, high]"),
     ({"gains": [1.0]}, "env.gains: expected a list of 2"),
+    ({"id": "CartPole-v1", "primitive": "constant", "outcomes": {"x": "obs:0:1"}},
+     "env.id: CartPole-v1's action space is Discrete.2.; sgim's primitives need a one-dimensional continuous"),
 ])
 def test_configuration_errors_name_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message.replace("[", r"\[")):

@@ -122,6 +122,9 @@ class GymnasiumEnv(Environment):
         self.change_tolerance = tolerance
         self._mujoco = hasattr(self.gym, "model") and hasattr(self.gym, "data")
         box = self.gym.action_space
+        if not isinstance(box, gymnasium.spaces.Box) or len(box.shape) != 1:
+            raise ConfigError(f"env.id: {id}'s action space is {box}; sgim's primitives need a one-dimensional "
+                              "continuous (Box) action space")
         self._ctrl_low, self._ctrl_high = np.asarray(box.low, float), np.asarray(box.high, float)
         if primitive == "posture":
             self._posture_setup(joints, joint_ranges or {})

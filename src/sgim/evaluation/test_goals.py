@@ -215,13 +215,22 @@ def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
     an npz, a space the environment does not have, a wrong shape, a non-finite goal, no goal)."""
     path = Path(path)
     where = f"test goals {path}"
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"{where}: no such file")
+    if not path.is_file():
+        raise ConfigError(f"{where}: not a regular file")
+    single = False
     try:
-        with np.load(path, allow_pickle=False) as data:
-            goals = {k: np.asarray(data[k]) for k in data.files}
+        with open(path, "rb") as f:
+            data = np.load(f, allow_pickle=False)
+            single = not isinstance(data, np.lib.npyio.NpzFile)     # a plain .npy: one array, no named spaces
+            if not single:
+                with data:
+                    goals = {k: np.asarray(data[k]) for k in data.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         raise ConfigError(f"{where}: not a .npz of goal arrays ({type(e).__name__})") from None
+    if single:
+        raise ConfigError(f"{where}: a single .npy array, not a .npz of goal arrays named by outcome space")
     return check(goals, env, where)
 
 

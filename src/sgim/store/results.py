@@ -80,7 +80,7 @@ def read_parquet(path: str | Path, columns: list[str] | None = None):
         raise DamagedFileError(f"{path} is not a readable Parquet file ({str(e).splitlines()[0][:80]})") from None
 
 
-def _check_parquet(path: Path, columns: tuple[str, ...]) -> None:
+def check_parquet(path: Path, columns: tuple[str, ...]) -> None:
     import pyarrow as pa
 
     from ..files import DamagedFileError
@@ -92,6 +92,28 @@ def _check_parquet(path: Path, columns: tuple[str, ...]) -> None:
     missing = [c for c in columns if c not in names]
     if missing:
         raise DamagedFileError(f"{path} has no column {missing[0]!r}")
+
+
+def check_summary(path: Path, summary: dict) -> None:
+    """DamagedFileError naming ``path`` when the summary lacks the run's episode count or holds a value of the
+    wrong type where the tables read one (numbers, and objects of numbers)."""
+    from ..files import DamagedFileError
+
+    def number(x) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    if not number(summary.get("episodes")):
+        raise DamagedFileError(f"{path}: episodes is missing or not a number")
+    for key in ("episodes_per_s", "train_time_s", "wall_time_s"):
+        if summary.get(key) is not None and not number(summary[key]):
+            raise DamagedFileError(f"{path}: {key} is not a number")
+    for key in ("final_error", "test_sequence_length"):
+        value = summary.get(key, {})
+        if not isinstance(value, dict) or not all(v is None or number(v) for v in value.values()):
+            raise DamagedFileError(f"{path}: {key} is not an object of numbers")
+    h = summary.get("hierarchy", {})
+    if not isinstance(h, dict) or not all(isinstance(u, dict) and all(number(v) for v in u.values()) for u in h.values()):
+        raise DamagedFileError(f"{path}: hierarchy is not an object of objects of numbers")
 
 
 def read_run(folder: Path, root: Path) -> RunInfo:
@@ -107,8 +129,11 @@ def read_run(folder: Path, root: Path) -> RunInfo:
         if not isinstance(run.get(key), kind) or isinstance(run.get(key), bool):
             raise DamagedFileError(f"{folder / 'config.toml'}: run.{key} is missing or of the wrong type")
     summary = read_json_object(folder / "summary.json")
-    _check_parquet(folder / "metrics.parquet", ("episode", "space", "error"))
-    _check_parquet(folder / "episodes.parquet", ("episode", "task", "strategy", "teacher"))
+    check_summary(folder / "summary.json", summary)
+    check_parquet(folder / "metrics.parquet", ("episode", "space", "error"))
+    check_parquet(folder / "episodes.parquet", ("episode", "task", "strategy", "teacher"))
+    if (folder / "goal_distances.parquet").exists():
+        check_parquet(folder / "goal_distances.parquet", ("episode", "space", "error_raw"))
     return RunInfo(folder, str(folder.relative_to(root)) if folder != root else ".", run["env"], run["algorithm"],
                    run["seed"], run["episodes"], variant_label(cfg.get("overrides", {})), summary)
 
