@@ -207,6 +207,10 @@ CASES = [
                                                            "--out", "{tmp}/t.png", "--wav", "{tmp}/n.wav"], 2,
      "is not a WAV file"),
     ("report-out-a-file", _file("runs/f"), ["report", "{tmp}/runs", "--out", "{tmp}/runs/f"], 2, "is a file, not a folder"),
+    ("report-over-my-index", _files({"mine/index.html": b"<html>mine</html>", "runs/notes.txt": b"mine"}), ["report", "{tmp}/runs", "--out", "{tmp}/mine"],
+     2, "{tmp}/mine/index.html exists and is not an sgim report: not overwritten"),
+    ("report-into-a-run-folder", _file("runs/r/config.toml", b"[run]\n"), ["report", "{tmp}/runs", "--out", "{tmp}/runs/r"],
+     2, "output folder {tmp}/runs/r is a run folder (it holds config.toml)"),
     # (19) render's own options
     ("actions-not-numbers", None, ["render", "--env", ENV, "--actions", "a,b,c", "--out", "{tmp}/x.png"], 2,
      "--actions: expected numbers"),

@@ -30,7 +30,7 @@ def results(
     if format_ not in ("table", "json", "csv"):
         die(f"--format must be table, json or csv, got {format_!r}")
     if not root.is_dir():
-        die(f"no such folder: {root}")
+        die(f"no such folder: {root}" if not root.exists() else f"{root} is not a folder")
     thresholds = parse_success(success)
     runs, unfinished = find_runs(root, notify=_warn)
     if not runs:
@@ -62,7 +62,7 @@ def report(
     if goals < 1:
         die(f"--goals must be >= 1, got {goals}")
     if not root.is_dir():
-        die(f"no such folder: {root}")
+        die(f"no such folder: {root}" if not root.exists() else f"{root} is not a folder")
     try:
         rep = build_report(root, out, goals, notify=lambda m: typer.echo(f"note: {_one_line(m)}", err=True))
     except FileNotFoundError as e:

@@ -223,11 +223,27 @@ class _Page:
         self.parts.append(f'<p class="skip" id="{fid}">{html.escape(reason)}</p>')
 
 
+def _refuse_foreign(out: Path) -> None:
+    """OutputError when writing the report into ``out`` would replace what is not an earlier report: an
+    index.html of someone else's, or a run folder's files."""
+    from ..files import OutputError
+
+    if (out / "config.toml").exists():
+        raise OutputError(f"output folder {out} is a run folder (it holds config.toml): give the report a folder of its own")
+    index = out / "index.html"
+    if index.exists():
+        with open(index, "rb") as f:
+            head = f.read(512)
+        if b"<title>sgim report</title>" not in head:
+            raise OutputError(f"{index} exists and is not an sgim report: not overwritten (give another --out)")
+
+
 def build_report(root: str | Path, out: str | Path | None = None, goals_per_space: int = 2,
                  notify: Callable[[str], None] = print) -> Report:
     """Write ``out`` (default ROOT/report)/index.html and its PNGs; see the module docstring."""
     root = Path(root)
     out = check_folder(Path(out) if out is not None else root / "report")
+    _refuse_foreign(out)
     runs, unfinished = find_runs(root, notify)
     if not runs:
         raise FileNotFoundError(f"no finished run folder under {root}")
