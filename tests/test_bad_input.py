@@ -665,13 +665,14 @@ def _alive(pids: set[int]) -> set[int]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the sweep's processes")
-@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGKILL"])
 def test_a_killed_sweep_leaves_no_process_behind(tmp_path, sig):
-    """(6) SIGTERM or SIGKILL to `sgim sweep`: its forkserver and workers end too (SIGTERM: exit 130, one line)."""
+    """(6) SIGINT, SIGTERM or SIGKILL to `sgim sweep`: its forkserver and workers end too (SIGINT, SIGTERM: exit
+    130, one line, no traceback, also with runs still waiting for a worker: the pool queues only jobs + 1)."""
     import signal
 
     file = tmp_path / "s.toml"
-    file.write_text(f'[sweep]\nenvs = ["{ENV}"]\nalgorithms = ["sagg-riac"]\nseeds = [0, 1]\nepisodes = 100000\n'
+    file.write_text(f'[sweep]\nenvs = ["{ENV}"]\nalgorithms = ["sagg-riac"]\nseeds = [0, 1, 2, 3, 4]\nepisodes = 100000\n'
                     'eval_every = 100000\ncheckpoint_every = 100000\nout = "runs"\n')
     proc = sgim_process("sweep", file, "--jobs", 2)
     configs = [tmp_path / "runs" / ENV / "sagg-riac" / f"seed-{s}" / "config.toml" for s in (0, 1)]
@@ -690,7 +691,7 @@ def test_a_killed_sweep_leaves_no_process_behind(tmp_path, sig):
         os.kill(pid, signal.SIGKILL)
     assert not left, f"left behind: {left}"
     _, err = proc.communicate(timeout=10)
-    if sig == "SIGTERM":
+    if sig != "SIGKILL":
         assert rc == 130 and err.strip().splitlines()[-1] == ("interrupted: run the same command again to resume "
                                                              "the unfinished runs") and "Traceback" not in err, err
     r = cli("sweep", file, "--list")

@@ -107,7 +107,10 @@ class SweepOutcome:
 
 
 def _drive(specs: list[RunSpec], submit: Callable[[RunSpec], Any], events: Callable[[], list], display,
-           outcome: SweepOutcome) -> None:
+           outcome: SweepOutcome, cancel: bool = True) -> None:
+    """Submit every spec and report each as it ends; on an interruption, cancel what has not run (with
+    ``cancel``; a local pool's futures are instead failed by the pool once its workers are ended: cancelled
+    first, they make the pool's manager thread raise InvalidStateError)."""
     futures = {submit(spec): spec for spec in specs}
     try:
         while futures:
@@ -127,8 +130,9 @@ def _drive(specs: list[RunSpec], submit: Callable[[RunSpec], Any], events: Calla
         for event in events():
             display.event(*event)
     except BaseException:
-        for fut in futures:
-            fut.cancel()
+        if cancel:
+            for fut in futures:
+                fut.cancel()
         raise
 
 
@@ -158,10 +162,11 @@ def run_local(specs: list[RunSpec], jobs: int, display, outcome: SweepOutcome) -
     with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(specs))), mp_context=ctx,
                              initializer=_init_local, initargs=(events, os.getpid())) as pool:
         try:
-            _drive(specs, lambda s: pool.submit(run_one, s, "local"), _local_events(events), display, outcome)
+            _drive(specs, lambda s: pool.submit(run_one, s, "local"), _local_events(events), display, outcome,
+                   cancel=False)
         except BaseException:
             _end_workers(pool)             # before shutdown, which forgets the processes
-            pool.shutdown(wait=False, cancel_futures=True)
+            pool.shutdown(wait=True)       # the manager marks the pending futures broken, then ends
             raise
 
 
