@@ -232,6 +232,9 @@ CASES = [
     ("sweep-out-a-file", _files({"f": b"mine", "s.toml": b'[sweep]\nenvs = ["simple-arm"]\nalgorithms = ["random"]\nseeds = [0]\n'
                                           b'episodes = 10\nout = "f"\n'}), ["sweep", "{tmp}/s.toml", "--jobs", 1], 2,
      "is a file, not a folder"),
+    ("sweep-pair-cannot-run", _file("s.toml", b'[sweep]\nenvs = ["simple-arm"]\nalgorithms = ["random", "im-pb"]\n'
+                                               b'seeds = [0]\nepisodes = 10\nout = "runs"\n'), ["sweep", "{tmp}/s.toml"], 2,
+     "procedures decompose a goal into subgoals of other outcome spaces; simple-arm has one"),
     # (15) clusters: checked before any connection
     ("cluster-garbage", None, ["sweep", "{tmp}/s.toml", "--cluster", "garbage"], 2,
      "--cluster: expected a Dask scheduler address like tcp://HOST:PORT, got 'garbage'"),

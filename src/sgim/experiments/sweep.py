@@ -49,7 +49,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..algorithms import algorithm, resolve_config
+from ..algorithms import algorithm, build_learner, make_env_from, resolve_config
 from ..config import ConfigError, to_toml
 from ..envs import UnknownNameError, env_class, env_reference
 from ..files import DamagedFileError, check_folder, read_text, write_text
@@ -125,7 +125,8 @@ def _int(section: dict, key: str, default: int | None, low: int) -> int:
 
 
 def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
-    """Parse and check a sweep file (every combination's configuration is resolved); SweepError names the problem."""
+    """Parse and check a sweep file (every combination's configuration is resolved and its learner built, so
+    that a pair that cannot run is refused before any run starts); SweepError names the problem."""
     path = Path(path)
     section = _section(path)
     envs = _list(section, "envs", str)
@@ -150,8 +151,9 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     labels: dict[str, dict] = {}
     for env, algo, point in itertools.product(envs, algos, points):
         try:
-            resolve_config(env, algo, point)
+            config = resolve_config(env, algo, point)
             validate(env, algo, episodes, 0, eval_every, checkpoint_every)
+            build_learner(algo, make_env_from(env, config), config, 0)     # what the pair needs (teachers, spaces)
         except (ConfigError, UnknownNameError) as err:
             raise SweepError(f"sweep.set: {err}" if point else str(err)) from None
         variant = short_label(variant_label(point))
