@@ -187,6 +187,10 @@ CASES = [
     ("duplicate-observables", None, ["run", "--env", "mobile-push", "--algo", "chime", "--set",
                                      'chime.observables=["robot","robot"]', "--out", "{tmp}/o"], 2,
      "chime.observables: 'robot' given more than once"),
+    ("pair-without-teachers", None, ["run", "--env", "mobile-push", "--algo", "sgim-pb", "--episodes", 10,
+                                     "--out", "{tmp}/a/b"], 2, "mobile-push has no action or procedure teacher"),
+    ("pair-one-space", None, ["run", "--env", "simple-arm", "--algo", "im-pb", "--episodes", 10, "--out", "{tmp}/a/b"],
+     2, "procedures decompose a goal into subgoals of other outcome spaces"),
     # (10) output locations, checked before any work
     ("out-under-a-file", _file("f"), [*RUN, "--out", "{tmp}/f/run"], 2, "is a file, not a folder"),
     ("out-is-a-file", _file("f"), [*RUN, "--out", "{tmp}/f"], 2, "is a file, not a folder"),

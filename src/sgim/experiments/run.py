@@ -195,6 +195,8 @@ def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | 
     eval_env = make_env_from(reference, config)         # the environment's own checks, before anything is written
     given = _given_goals(test_goals, eval_env)
     check_folder(out)
+    if not (out / "config.toml").exists():              # and what the pair needs (teachers, spaces)
+        build_learner(algo, make_env_from(reference, config), config, seed)
     if (out / "config.toml").exists() and not resume:
         raise occupied_error(out)
     if not (out / "config.toml").exists() and out.is_dir() and occupied(out):
