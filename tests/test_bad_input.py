@@ -191,6 +191,10 @@ CASES = [
                                      "--out", "{tmp}/a/b"], 2, "mobile-push has no action or procedure teacher"),
     ("pair-one-space", None, ["run", "--env", "simple-arm", "--algo", "im-pb", "--episodes", 10, "--out", "{tmp}/a/b"],
      2, "procedures decompose a goal into subgoals of other outcome spaces"),
+    ("success-unknown-space", None, [*RUN, "--success", "ink=0.1", "--out", "{tmp}/o"], 2,
+     "--success: unknown outcome space 'ink' (the spaces of"),
+    ("success-twice", None, [*RUN, "--success", "hand=0.1", "--success", "hand=0.2", "--out", "{tmp}/o"], 2,
+     "--success: 'hand' given more than once"),
     # (10) output locations, checked before any work
     ("out-under-a-file", _file("f"), [*RUN, "--out", "{tmp}/f/run"], 2, "is a file, not a folder"),
     ("out-is-a-file", _file("f"), [*RUN, "--out", "{tmp}/f"], 2, "is a file, not a folder"),

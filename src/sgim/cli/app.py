@@ -138,8 +138,18 @@ def parse_success(items: list[str]) -> dict[str, float]:
             threshold = math.nan
         if not sep or not space or not threshold >= 0 or math.isinf(threshold):
             die(f"--success must be SPACE=THRESHOLD with a threshold >= 0 in the space's raw units, got {item!r}")
+        if space in out:
+            die(f"--success: {space!r} given more than once")
         out[space] = threshold
     return out
+
+
+def check_success_spaces(thresholds: dict[str, float], spaces, where: str) -> None:
+    """Exit 2 naming a ``--success`` space that is not among ``spaces`` (``where`` says whose they are)."""
+    spaces = list(spaces)
+    for space in thresholds:
+        if space not in spaces:
+            die(f"--success: unknown outcome space {space!r} ({where}: {', '.join(spaces)})")
 
 
 def _warn(message: str) -> None:

@@ -9,7 +9,7 @@ from typing import List, Optional
 import typer
 
 from ..config import parse_overrides
-from .app import INTERRUPTS, app, die, parse_success
+from .app import INTERRUPTS, app, check_success_spaces, die, parse_success
 
 
 @app.command()
@@ -35,6 +35,11 @@ def run(
     overrides = parse_overrides(set_)
     thresholds = parse_success(success)
     validate(env, algo, episodes, seed, eval_every, checkpoint_every)
+    if thresholds:
+        from ..algorithms import make_env_from, resolve_config
+
+        check_success_spaces(thresholds, make_env_from(env, resolve_config(env, algo, overrides)).outcome_spaces,
+                             f"the spaces of {env}")
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
     show = not quiet and sys.stderr.isatty()

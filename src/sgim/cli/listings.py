@@ -9,7 +9,7 @@ from typing import List, Optional
 import typer
 
 from ..config import ConfigError
-from .app import _one_line, _warn, app, die, parse_success
+from .app import _one_line, _warn, app, check_success_spaces, die, parse_success
 
 
 @app.command()
@@ -37,6 +37,8 @@ def results(
         die(f"no finished run folder under {root}" + (f" ({len(unfinished)} unfinished)" if unfinished else ""))
     if unfinished:
         typer.echo(f"note: {len(unfinished)} unfinished run folder(s) left out", err=True)
+    check_success_spaces(thresholds, dict.fromkeys(k for r in runs for k in r.summary.get("final_error", {})),
+                         f"the spaces of the runs under {root}")
     if format_ == "table":
         typer.echo(format_table(aggregate(runs, success=thresholds)))
         return
