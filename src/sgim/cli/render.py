@@ -59,6 +59,16 @@ def render(
 
     from ..envs import make_env
 
+    given = [name for name, value in (("--run", run is not None), ("--demo", bool(demo)), ("--actions", bool(actions)))
+             if value]
+    if len(given) > 1:
+        die(f"{' and '.join(given)} both say what to draw: give one of --run, --demo, --actions")
+    if run is not None and env:
+        die("--env is taken from the run folder with --run: leave it out")
+    if run is None and (goal_space or goal):
+        die("--goal-space and --goal go with --run")
+    if seed < 0:
+        die(f"--seed must be >= 0, got {seed}")
     _replaceable(out, ".png", force)
     if wav is not None:
         _replaceable(wav, ".wav", force)
