@@ -32,6 +32,7 @@ from sgim.experiments.folder import LOCK, folder_lock
 from sgim.experiments.run import run_experiment
 from sgim.files import DamagedFileError, write_json
 from sgim.store import checkpoint as ck
+from sgim.store.results import is_finished
 from test_checkpoint import assert_same_run
 
 ENV = "simple-arm"
@@ -644,12 +645,36 @@ def test_an_interrupted_run_ends_with_130_and_resumes_identically(tmp_path, sig)
     proc.send_signal(getattr(signal, sig))
     rc, _, err = finish(proc)
     assert rc == 130, (rc, err)
-    assert "Traceback" not in err and "Exception ignored" not in err and err.strip().splitlines() == [
-        "interrupted: run the same command with --resume to continue from the last checkpoint"], err
+    finished = f"interrupted after the run finished: its files in {tmp_path / 'killed'} are complete"
+    assert "Traceback" not in err and "Exception ignored" not in err and (err.strip().splitlines() == [
+        "interrupted: run the same command with --resume to continue from the last checkpoint"] or (
+        err.strip().splitlines() == [finished] and is_finished(tmp_path / "killed"))), err
     assert cli(*args, "--resume").exit_code == 0
     reference = tmp_path / "reference"
     run_experiment(ENV, "sagg-riac", 600, reference, seed=0, eval_every=200, checkpoint_every=50)
     assert_same_run(reference, tmp_path / "killed")
+
+
+def test_an_interrupt_during_the_final_writes_says_the_run_is_complete(tmp_path, monkeypatch):
+    """A Ctrl-C that arrives once the last episode ran (the final evaluation and writes still finish): the
+    files are complete and the message says so, not that the run should be resumed."""
+    from sgim.cli.app import INTERRUPTS
+    import sgim.experiments.run as runmod
+
+    original = runmod.run_experiment
+
+    def late(*a, **k):
+        result = original(*a, **k)
+        INTERRUPTS.requested = True          # as if SIGINT came during the final writes
+        return result
+
+    monkeypatch.setattr(runmod, "run_experiment", late)
+    out = tmp_path / "done"
+    r = cli(*RUN, "--episodes", 30, "--out", out)
+    INTERRUPTS.requested = False
+    assert r.exit_code == 130 and is_finished(out), r.output
+    assert r.stderr.strip().splitlines()[-1] == f"interrupted after the run finished: its files in {out} are complete"
+    assert "final test error" in r.stdout
 
 
 def _descendants(pid: int) -> set[int]:

@@ -60,8 +60,10 @@ def run(
                                 overrides=overrides, progress=progress, checkpoint_every=checkpoint_every,
                                 resume=resume, notify=lambda m: typer.echo(f"warning: {m}", err=True),
                                 test_goals=goals)
-    if INTERRUPTS.requested:        # interrupted during the last evaluation or the final writes
-        raise KeyboardInterrupt
+    if INTERRUPTS.requested:        # interrupted during the last evaluation or the final writes, which are done
+        _say_result(result, f"{algo} on {env}, seed {seed}", episodes, thresholds)
+        typer.echo(f"interrupted after the run finished: its files in {result.out} are complete", err=True)
+        raise typer.Exit(130)
     _say_result(result, f"{algo} on {env}, seed {seed}", episodes, thresholds)
 
 
