@@ -814,3 +814,21 @@ def test_checkpoint_trees_have_a_bounded_depth():
         ck.decode(tree, {})
     shallow = json.loads("[" * (ck.MAX_DEPTH - 5) + "]" * (ck.MAX_DEPTH - 5))
     assert ck.encode(ck.decode(shallow, {}))[0] == shallow
+
+
+@pytest.mark.parametrize("goals, phrase", [
+    ({"hand": np.zeros((3, 5))}, "goals: 'hand' must be an (n, 2) array of numbers"),
+    ({"ink": np.zeros((3, 2))}, "goals: simple-arm has no outcome space 'ink'"),
+    ([np.zeros((3, 2))], "goals: expected a dict of {space: (n, dim) array}, got list"),
+    ({"hand": np.full((2, 2), np.nan)}, "goals: 'hand' holds a non-finite goal"),
+])
+def test_the_library_s_evaluate_names_what_is_wrong_with_its_goals(goals, phrase):
+    """sgim.evaluate checks its goals as --goals does: a ConfigError naming the space, shape or value."""
+    from sgim import evaluate
+
+    learner = make_learner("sagg-riac", ENV, seed=0).run(10)
+    with pytest.raises(ConfigError) as e:
+        evaluate(learner, goals)
+    assert str(e.value).startswith(phrase)
+    with pytest.raises(ConfigError, match="success: simple-arm has no outcome space 'ink'"):
+        evaluate(learner, {"hand": np.zeros((1, 2))}, success={"ink": 0.1})

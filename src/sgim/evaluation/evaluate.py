@@ -27,7 +27,8 @@ import numpy as np
 from ..competence import normalised_distance, raw_distance
 from ..envs import Environment
 from ..hierarchy import procedure_pairs
-from .test_goals import start_seeds
+from ..config import ConfigError
+from .test_goals import check, start_seeds
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,10 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
     a ``distances`` dict receives each space's per-goal normalised distances; ``success`` {space: raw
     threshold} gives the share of goals reached within it."""
     env = env if env is not None else learner.env.clone()
+    goals = check(goals, env, "goals")                 # ConfigError naming a space, shape or value that is wrong
+    for k in success or {}:
+        if k not in env.outcome_spaces:
+            raise ConfigError(f"success: {env.name} has no outcome space {k!r}; spaces: {', '.join(env.outcome_spaces)}")
     with learner.test_phase():
         return _evaluate(learner, goals, env, distances, success)
 

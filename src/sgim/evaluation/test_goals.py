@@ -237,7 +237,9 @@ def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
 def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str, np.ndarray]:
     """``goals`` ({space: (n, dim) numbers}, a subset of ``env``'s spaces) as float arrays in the environment's
     order; ConfigError naming ``where`` and what is wrong."""
-    if not isinstance(goals, dict) or not goals:
+    if not isinstance(goals, dict):
+        raise ConfigError(f"{where}: expected a dict of {{space: (n, dim) array}}, got {type(goals).__name__}")
+    if not goals:
         raise ConfigError(f"{where}: holds no goals")
     seeds = dict(getattr(goals, "seeds", {}))
     seeds.update({k[: -len(SEED)]: v for k, v in goals.items() if k.endswith(SEED)})
