@@ -548,7 +548,8 @@ def test_long_grid_folder_names_are_short_and_unique(tmp_path, monkeypatch):
     folder holds the full point."""
     import sgim.experiments.sweep as sweep
 
-    values = ", ".join('"' + "o" * 40 + f'{i}"' for i in range(3))
+    values = ", ".join(f'"{k}"' for k in ("robot", "cylinder1", "cylinder1_rel", "cylinder2", "cylinder2_rel", "button",
+                                          "cylinder1_rel_cylinder2", "cylinder1_rel_button", "cylinder2_rel_button"))
     file = tmp_path / "s.toml"
     file.write_text(f'[sweep]\nenvs = ["mobile-push"]\nalgorithms = ["chime"]\nseeds = [0]\nepisodes = 10\nout = "o"\n'
                     f'[sweep.set]\n"chime.observables" = [[{values}], ["robot"]]\n')
@@ -560,7 +561,7 @@ def test_long_grid_folder_names_are_short_and_unique(tmp_path, monkeypatch):
     monkeypatch.setattr(sweep, "run_state", lambda spec: "new")
     sweep.run_sweep(sw, jobs=1)
     mapping = (sw.runs[0].out.parent / "variant.toml").read_text()
-    assert "o" * 40 + "2" in mapping and not (sw.runs[1].out.parent / "variant.toml").exists()
+    assert '"cylinder2_rel_button"' in mapping and not (sw.runs[1].out.parent / "variant.toml").exists()
 
 
 # ------------------------------------------------------------------ the Python API

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..competence import normalised_distance, raw_distance
+from ..config import ConfigError
 from ..envs import Environment
 from ..hierarchy import procedure_pairs
-from ..config import ConfigError
 from .test_goals import check, start_seeds
 
 

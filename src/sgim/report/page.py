@@ -229,11 +229,14 @@ def _refuse_foreign(out: Path) -> None:
     from ..files import OutputError
 
     if (out / "config.toml").exists():
-        raise OutputError(f"output folder {out} is a run folder (it holds config.toml): give the report a folder of its own")
+        raise OutputError(f"output folder {out} is a run folder (it holds config.toml): give the report a folder "
+                          "of its own")
     index = out / "index.html"
-    if index.exists():
-        with open(index, "rb") as f:
-            head = f.read(512)
+    if index.exists() or index.is_symlink():
+        head = b""
+        if index.is_file():
+            with open(index, "rb") as f:
+                head = f.read(512)
         if b"<title>sgim report</title>" not in head:
             raise OutputError(f"{index} exists and is not an sgim report: not overwritten (give another --out)")
 
