@@ -833,3 +833,25 @@ def test_the_library_s_evaluate_names_what_is_wrong_with_its_goals(goals, phrase
     assert str(e.value).startswith(phrase)
     with pytest.raises(ConfigError, match="success: simple-arm has no outcome space 'ink'"):
         evaluate(learner, {"hand": np.zeros((1, 2))}, success={"ink": 0.1})
+
+
+def test_a_run_resumed_before_its_first_checkpoint_keeps_the_goals_it_was_given(tmp_path):
+    """Interrupted before any checkpoint, a run given its own test goals resumes from episode 0 scored on
+    those goals: its test_goals.npz is not replaced by the environment's."""
+    from sgim.evaluation import goals_for
+    from sgim.envs import make_env
+
+    mine = {"hand": goals_for(make_env(ENV))["hand"][:5]}
+
+    def stop(done, total):
+        if done == 3:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "r"
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(ENV, "random", 30, out, checkpoint_every=10, eval_every=10, test_goals=mine, progress=stop)
+    assert not list((out / "checkpoints").glob("ckpt-*.npz"))
+    result = run_experiment(ENV, "random", 30, out, checkpoint_every=10, eval_every=10, resume=True)
+    assert result.status == "finished" and list(result.summary["final_error"]) == ["hand"]
+    with np.load(out / "test_goals.npz") as saved:
+        assert list(saved.keys()) == ["hand"] and np.array_equal(saved["hand"], mine["hand"])

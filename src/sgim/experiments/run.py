@@ -251,11 +251,12 @@ def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resum
     folder ``out``, or a RunResult when it is finished already; a new run writes config.toml, its test goals
     and its spaces' bounds (spaces.json)."""
     checkpoints = Checkpoints(out / "checkpoints")
+    kept = None                        # a resumed folder's goals: what it is scored on, even from episode 0
     if (out / "config.toml").exists():
         if not resume:
             raise occupied_error(out)
         saved = check_same_run(out, run_table, config)
-        goals = _folder_goals(out, eval_env, given)
+        goals = kept = _folder_goals(out, eval_env, given)
         if is_finished(out):
             return read_result(out)
         clean_temporaries(out)
@@ -270,7 +271,7 @@ def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resum
     elif occupied(out):
         raise occupied_error(out)
     learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
-    goals = given or (goal_sets.goals_for(eval_env), goal_sets.source(eval_env))
+    goals = kept or given or (goal_sets.goals_for(eval_env), goal_sets.source(eval_env))
     clean_temporaries(out)
     set_keys = {k: config[k] for k in (overrides or {})}
     text = to_toml({"run": run_table, "overrides": set_keys, "parameters": config})
