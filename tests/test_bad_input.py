@@ -855,3 +855,31 @@ def test_a_run_resumed_before_its_first_checkpoint_keeps_the_goals_it_was_given(
     assert result.status == "finished" and list(result.summary["final_error"]) == ["hand"]
     with np.load(out / "test_goals.npz") as saved:
         assert list(saved.keys()) == ["hand"] and np.array_equal(saved["hand"], mine["hand"])
+
+
+def test_a_fifo_in_place_of_goal_distances_is_named_not_read(finished, tmp_path):
+    """A FIFO named goal_distances.parquet would block a read: the run is skipped with a warning naming it."""
+    root = tmp_path / "runs"
+    shutil.copytree(finished, root / "good")
+    bad = shutil.copytree(finished, root / "bad")
+    (bad / "goal_distances.parquet").unlink()
+    os.mkfifo(bad / "goal_distances.parquet")
+    r = cli("results", root, "--format", "json")
+    assert r.exit_code == 0 and {rec["run"] for rec in json.loads(r.stdout)} == {"good"}, r.output
+    assert "goal_distances.parquet is not a regular file" in r.stderr
+
+
+def test_evaluate_takes_an_opened_npz_and_a_goal_set_with_a_space_removed(tmp_path):
+    """Mappings other than dicts (np.load of a .npz) are goal sets too; a Goals without one of its spaces keeps
+    the start seeds of the others."""
+    from sgim import evaluate
+    from sgim.evaluation import goals_for
+    from sgim.envs import make_env
+
+    learner = make_learner("sagg-riac", "mobile-push", seed=0).run(10)
+    goals = goals_for(make_env("mobile-push"))
+    np.savez(tmp_path / "g.npz", **{k: v for k, v in goals.items()})
+    with np.load(tmp_path / "g.npz") as opened:
+        assert set(evaluate(learner, opened)) == set(goals)
+    del goals["robot"]
+    assert set(evaluate(learner, goals)) == set(goals)

@@ -63,7 +63,8 @@ def _teachers(c: dict, env: Environment, seed: int, kinds: tuple[str, ...]):
     teachers = build_teachers(env.clone(), declared, kinds, teacher_rng(seed))
     if not teachers:
         raise ConfigError(f"{env.name} has no {' or '.join(kinds)} teacher to imitate (env.default_teachers(), "
-                          "teacher.<name>.* keys): use an algorithm without teachers (sagg-riac, im-pb)")
+                          "teacher.<name>.* keys): use an algorithm without teachers (sagg-riac"
+                          + (", im-pb" if len(env.outcome_spaces) > 1 else "") + ")")
     return teachers
 
 
@@ -197,6 +198,10 @@ def resolve_config(env: str | Environment, algo_name: str, overrides: dict | Non
 
     ``env`` is a registered name or an environment object (its current parameters are taken)."""
     algo = algorithm(algo_name)
+    if isinstance(env, type) and issubclass(env, Environment):
+        raise TypeError(f"env must be an environment object or a name, got the class {env.__name__}: give {env.__name__}()")
+    if not isinstance(env, (str, Environment)):
+        raise TypeError(f"env must be an environment object or a registered name, got {env!r}")
     env_obj = env_class(env)() if isinstance(env, str) else env
     defaults = {k: p.default for k, p in PARAMETERS.items()}
     defaults.update(algo.preset)

@@ -325,6 +325,8 @@ def resolve(defaults: dict[str, Any], overrides: dict[str, Any], checks: dict[st
     checks = PARAMETERS if checks is None else checks
     config = dict(defaults)
     for key, value in overrides.items():
+        if not isinstance(key, str):
+            raise TypeError(f"parameter names are dotted strings like 'interest.window', got {key!r}")
         if key not in config:
             close = sorted(k for k in config if k.split(".")[-1] == key.split(".")[-1])
             hint = f" (did you mean {', '.join(close)}?)" if close else ""

@@ -219,6 +219,8 @@ class Learner:
     def run(self, episodes: int, callback: Callable[["Learner"], None] | None = None) -> "Learner":
         """Run ``episodes`` episodes (an integer >= 0); ``callback(self)`` after each one."""
         episodes = integer("episodes", episodes, 0)
+        if callback is not None and not callable(callback):
+            raise TypeError(f"callback must be a function of the learner (or None), got {callback!r}")
         if self.batch > 1 and callback is None:
             self._advance(episodes)
             return self

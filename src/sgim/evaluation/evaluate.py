@@ -55,11 +55,19 @@ def evaluate(learner, goals: dict[str, np.ndarray], env: Environment | None = No
     """Score ``learner`` on ``goals`` ({space: (n, dim)}) in ``env`` (default: a fresh copy of the learner's);
     a ``distances`` dict receives each space's per-goal normalised distances; ``success`` {space: raw
     threshold} gives the share of goals reached within it."""
+    if env is not None and not isinstance(env, Environment):
+        raise TypeError(f"env must be an Environment object (e.g. sgim.make_env(name)), got {env!r}")
+    if distances is not None and not isinstance(distances, dict):
+        raise TypeError(f"distances must be a dict to fill (or None), got {type(distances).__name__}")
     env = env if env is not None else learner.env.clone()
     goals = check(goals, env, "goals")                 # ConfigError naming a space, shape or value that is wrong
-    for k in success or {}:
+    if success is not None and not isinstance(success, dict):
+        raise TypeError(f"success must be a dict of space: raw threshold, got {type(success).__name__}")
+    for k, t in (success or {}).items():
         if k not in env.outcome_spaces:
             raise ConfigError(f"success: {env.name} has no outcome space {k!r}; spaces: {', '.join(env.outcome_spaces)}")
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not 0 <= t < np.inf:
+            raise ConfigError(f"success: the threshold of {k!r} must be a number >= 0 in raw units, got {t!r}")
     with learner.test_phase():
         return _evaluate(learner, goals, env, distances, success)
 

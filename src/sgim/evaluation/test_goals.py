@@ -40,6 +40,7 @@ from __future__ import annotations
 import hashlib
 import json
 import zipfile
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
@@ -215,9 +216,13 @@ def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
     an npz, a space the environment does not have, a wrong shape, a non-finite goal, no goal)."""
     path = Path(path)
     where = f"test goals {path}"
-    if not path.exists():
+    try:
+        exists, regular = path.exists(), path.is_file()
+    except OSError as e:                   # a name too long, a folder that cannot be searched
+        raise ConfigError(f"{where}: {e.strerror or e}") from None
+    if not exists:
         raise ConfigError(f"{where}: no such file")
-    if not path.is_file():
+    if not regular:
         raise ConfigError(f"{where}: not a regular file")
     single = False
     try:
@@ -237,11 +242,16 @@ def read(path: str | Path, env: Environment) -> dict[str, np.ndarray]:
 def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str, np.ndarray]:
     """``goals`` ({space: (n, dim) numbers}, a subset of ``env``'s spaces) as float arrays in the environment's
     order; ConfigError naming ``where`` and what is wrong."""
+    if isinstance(goals, Mapping) and not isinstance(goals, dict):     # an opened .npz, a read-only view
+        goals = {k: goals[k] for k in goals}
     if not isinstance(goals, dict):
         raise ConfigError(f"{where}: expected a dict of {{space: (n, dim) array}}, got {type(goals).__name__}")
+    odd = [k for k in goals if not isinstance(k, str)]
+    if odd:
+        raise ConfigError(f"{where}: the keys must be outcome space names, got {odd[0]!r}")
     if not goals:
         raise ConfigError(f"{where}: holds no goals")
-    seeds = dict(getattr(goals, "seeds", {}))
+    seeds = {k: v for k, v in getattr(goals, "seeds", {}).items() if k in goals}   # a Goals with spaces removed
     seeds.update({k[: -len(SEED)]: v for k, v in goals.items() if k.endswith(SEED)})
     goals = {k: v for k, v in goals.items() if not k.endswith(SEED)}
     if not goals:
@@ -250,7 +260,11 @@ def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str,
     for k, g in goals.items():
         if k not in env.outcome_spaces:
             raise ConfigError(f"{where}: {env.name} has no outcome space {k!r}; spaces: {', '.join(env.outcome_spaces)}")
-        g = np.asarray(g)
+        try:
+            g = np.asarray(g)
+        except ValueError:               # ragged rows
+            raise ConfigError(f"{where}: {k!r} must be an (n, {env.outcome_spaces[k].dim}) array of numbers, "
+                              "got rows of different lengths") from None
         dim = env.outcome_spaces[k].dim
         if g.ndim != 2 or g.shape[1] != dim or len(g) == 0 or g.dtype.kind not in "iuf":
             raise ConfigError(f"{where}: {k!r} must be an (n, {dim}) array of numbers with n >= 1, got {g.dtype} {g.shape}")
@@ -259,9 +273,10 @@ def check(goals: dict, env: Environment, where: str = "test goals") -> dict[str,
         out[k] = g.astype(float)
     for k, v in seeds.items():
         v = np.asarray(v)
-        if k not in out or v.shape != (len(out[k]),) or v.dtype.kind not in "iu":
-            raise ConfigError(f"{where}: '{k}{SEED}' must be {len(out.get(k, ()))} integer reset seeds of the goals of {k!r}, "
-                              f"got {v.dtype} {v.shape}")
+        if (k not in out or v.shape != (len(out[k]),) or v.dtype.kind not in "iu"
+                or (v.size and not 0 <= int(v.min()) <= int(v.max()) < 2**63)):
+            raise ConfigError(f"{where}: '{k}{SEED}' must be {len(out.get(k, ()))} integer reset seeds in [0, 2^63) of "
+                              f"the goals of {k!r}, got {v.dtype} {v.shape}")
     ordered = {k: out[k] for k in env.outcome_spaces if k in out}
     return Goals(ordered, seeds) if seeds else ordered
 

@@ -183,6 +183,11 @@ def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | 
         raise TypeError(f"out must be a path, got {out!r}")
     if overrides is not None and not isinstance(overrides, dict):
         raise TypeError(f"overrides must be a dict of key: value, got {overrides!r}")
+    if not isinstance(resume, bool):
+        raise TypeError(f"resume must be True or False, got {resume!r}")
+    for name, f in (("progress", progress), ("notify", notify)):
+        if f is not None and not callable(f):
+            raise TypeError(f"{name} must be a function (or None), got {f!r}")
     out = Path(out)
     notify = notify or _stderr
     run_table = run_table_of(env, algo, seed, episodes, eval_every, checkpoint_every)
@@ -195,8 +200,9 @@ def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | 
     eval_env = make_env_from(reference, config)         # the environment's own checks, before anything is written
     given = _given_goals(test_goals, eval_env)
     check_folder(out)
-    if not (out / "config.toml").exists():              # and what the pair needs (teachers, spaces)
-        build_learner(algo, make_env_from(reference, config), config, seed)
+    built = None                                        # a new run: what the pair needs (teachers, spaces)
+    if not (out / "config.toml").exists():
+        built = build_learner(algo, make_env_from(reference, config), config, seed)
     if (out / "config.toml").exists() and not resume:
         raise occupied_error(out)
     if not (out / "config.toml").exists() and out.is_dir() and occupied(out):
@@ -205,7 +211,7 @@ def run_experiment(env: str | Environment, algo: str, episodes: int, out: str | 
     make_folder(out)
     with folder_lock(out):
         return _run_locked(reference, algo, out, config, run_table, overrides, progress, resume, notify,
-                           eval_env, given)
+                           eval_env, given, built)
 
 
 def _object_overrides(env: Environment, overrides: dict | None) -> dict:
@@ -246,7 +252,8 @@ def _folder_goals(out: Path, env: Environment, given) -> tuple[dict, str]:
     return goals, "folder"
 
 
-def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resume, notify, eval_env, given):
+def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resume, notify, eval_env, given,
+           built=None):
     """(learner, eval_env, state, config digest, episode resumed from or None, (goals, source)) of the locked
     folder ``out``, or a RunResult when it is finished already; a new run writes config.toml, its test goals
     and its spaces' bounds (spaces.json)."""
@@ -270,7 +277,7 @@ def _start(env, algo, out: Path, config: dict, run_table: dict, overrides, resum
             notify(f"no good checkpoint in {out}/checkpoints; starting again from episode 0")
     elif occupied(out):
         raise occupied_error(out)
-    learner = build_learner(algo, make_env_from(env, config), config, run_table["seed"])
+    learner = built if built is not None else build_learner(algo, make_env_from(env, config), config, run_table["seed"])
     goals = kept or given or (goal_sets.goals_for(eval_env), goal_sets.source(eval_env))
     clean_temporaries(out)
     set_keys = {k: config[k] for k in (overrides or {})}
@@ -290,8 +297,8 @@ def spaces_record(env: Environment) -> dict:
 
 
 def _run_locked(env, algo, out: Path, config: dict, run_table: dict, overrides, progress, resume, notify,
-                eval_env, given) -> RunResult:
-    started = _start(env, algo, out, config, run_table, overrides, resume, notify, eval_env, given)
+                eval_env, given, built=None) -> RunResult:
+    started = _start(env, algo, out, config, run_table, overrides, resume, notify, eval_env, given, built)
     if isinstance(started, RunResult):
         return started
     learner, eval_env, state, digest, resumed_from, (goals, source) = started

@@ -149,13 +149,19 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] if grid else [{}]
     runs: list[RunSpec] = []
     labels: dict[str, dict] = {}
+    built: set[tuple[str, str]] = set()
     for env, algo, point in itertools.product(envs, algos, points):
         try:
             config = resolve_config(env, algo, point)
             validate(env, algo, episodes, 0, eval_every, checkpoint_every)
-            build_learner(algo, make_env_from(env, config), config, 0)     # what the pair needs (teachers, spaces)
         except (ConfigError, UnknownNameError) as err:
             raise SweepError(f"sweep.set: {err}" if point else str(err)) from None
+        if (env, algo) not in built:            # what the pair needs (teachers, spaces): one learner per pair
+            built.add((env, algo))
+            try:
+                build_learner(algo, make_env_from(env, config), config, 0)
+            except ConfigError as err:
+                raise SweepError(str(err)) from None
         variant = short_label(variant_label(point))
         folder = "/".join(p for p in (env, algo, variant) if p)
         if folder in labels and labels[folder] != point:

@@ -85,6 +85,8 @@ def check_parquet(path: Path, columns: tuple[str, ...]) -> None:
 
     from ..files import DamagedFileError
 
+    if not path.is_file():                     # a FIFO would block the read
+        raise DamagedFileError(f"{path} is not a regular file")
     try:
         names = pq.read_schema(path).names
     except (pa.ArrowException, OSError) as e:
