@@ -883,3 +883,24 @@ def test_evaluate_takes_an_opened_npz_and_a_goal_set_with_a_space_removed(tmp_pa
         assert set(evaluate(learner, opened)) == set(goals)
     del goals["robot"]
     assert set(evaluate(learner, goals)) == set(goals)
+
+
+def test_the_python_api_names_a_wrong_argument_before_any_work(tmp_path):
+    """An env class instead of an object, a non-string override key, a non-bool resume, a progress or callback
+    that cannot be called: a TypeError naming the argument, and no folder written."""
+    from sgim.envs import env_class
+
+    with pytest.raises(TypeError, match="got the class SimpleArm: give SimpleArm()"):
+        make_learner("random", env_class(ENV))
+    with pytest.raises(TypeError, match="env must be an environment object or a registered name, got None"):
+        make_learner("random", None)
+    with pytest.raises(TypeError, match="parameter names are dotted strings"):
+        make_learner("random", ENV, overrides={1: 2})
+    with pytest.raises(TypeError, match="callback must be a function"):
+        make_learner("random", ENV).run(2, callback=5)
+    out = tmp_path / "r"
+    with pytest.raises(TypeError, match="resume must be True or False, got 'no'"):
+        run_experiment(ENV, "random", 10, out, resume="no")
+    with pytest.raises(TypeError, match="progress must be a function"):
+        run_experiment(ENV, "random", 10, out, progress=5)
+    assert not out.exists()
