@@ -235,3 +235,55 @@ def test_a_user_environment_on_a_dask_cluster_of_worker_processes(tmp_path):
     straight = run_experiment("toy_env:Registers", "sagg-riac", 200, tmp_path / "straight", eval_every=100)
     for name in ("episodes.parquet", "metrics.parquet"):
         assert (folders[0] / name).read_bytes() == (straight.out / name).read_bytes(), name
+
+
+
+@pytest.mark.parametrize("algo", ["sagg-riac", "im-pb", "chime"])
+@pytest.mark.parametrize("mode, phrase", [
+    ("shape", "outcome 'x' has shape (2,), its space declares (1,)"),
+    ("missing", "the observation has no outcome 'lamp' (it has x)"),
+    ("none", "observe() or execute() returned None, not an Observation"),
+])
+def test_an_environment_that_returns_what_it_did_not_declare_is_named(algo, mode, phrase):
+    """A user's environment whose observations break its declaration fails with one EnvOutputError naming
+    the environment and what is wrong, not with numpy's error from inside the learner."""
+    from sgim.envs import Environment, Observation
+    from sgim.envs.checker import EnvOutputError
+    from sgim.spaces import ActionSpace, OutcomeSpace
+
+    class Broken(Environment):
+        name = "broken"
+        description = "observations that break the declaration"
+        PARAMETERS = {}
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.action_space = ActionSpace([-1.0], [1.0])
+            self.outcome_spaces = {"x": OutcomeSpace([-2.0], [2.0], name="x"),
+                                   "lamp": OutcomeSpace([0.0], [1.0], name="lamp")}
+            self.x = 0.0
+
+        def parameters(self):
+            return {}
+
+        def reset(self, seed=None):
+            super().reset(seed=seed)
+            self.x = 0.0
+            return {}
+
+        def execute(self, actions, record=False):
+            for (v,) in self.action_space.check_compound(actions):
+                self.x = float(np.clip(self.x + 0.3 * v, -2.0, 2.0))
+            return self.observe()
+
+        def observe(self):
+            if mode == "none":
+                return None
+            out = {"x": np.array([self.x, 0.0] if mode == "shape" else [self.x]), "lamp": np.array([float(self.x > .5)])}
+            if mode == "missing":
+                del out["lamp"]
+            return Observation(out, {k: True for k in out})
+
+    with pytest.raises(EnvOutputError) as e:
+        sgim.make_learner(algo, Broken(), seed=0).run(30)
+    assert str(e.value) == f"broken: {phrase}" or str(e.value).startswith(f"broken: {phrase}")

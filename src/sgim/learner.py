@@ -63,6 +63,7 @@ from .strategies import Attempt, Strategy
 
 STATE_VERSION = 4
 """The layout of a learner's state; a checkpoint of another layout is refused (:meth:`Learner._checkpoint_restore`)."""
+_UNSET = object()   # an episode that failed before its reset returned
 
 
 class StateLayoutError(ValueError):
@@ -209,12 +210,33 @@ class Learner:
             return
         choice = self.select(1)                                                  # line 1
         strategy, task, goal = choice[0]
-        context = self.observe_context(self.env.reset())
-        attempt = self.attempt(strategy, task, goal)                             # line 2, in the context
-        attempt.actions, obs = self.task_set.execute(self, attempt, context)     # line 3
-        outcomes = {k: v[None] for k, v in obs.outcomes.items()}
-        changed = {k: np.array([v]) for k, v in obs.changed.items()}
-        self.learn(choice, [attempt], outcomes, changed, self.measure(choice, [attempt], outcomes, changed))  # 4-6
+        obs, reset = None, _UNSET
+        try:
+            reset = self.env.reset()
+            context = self.observe_context(reset)
+            attempt = self.attempt(strategy, task, goal)                         # line 2, in the context
+            attempt.actions, obs = self.task_set.execute(self, attempt, context)  # line 3
+            outcomes = {k: v[None] for k, v in obs.outcomes.items()}
+            changed = {k: np.array([v]) for k, v in obs.changed.items()}
+            self.learn(choice, [attempt], outcomes, changed, self.measure(choice, [attempt], outcomes, changed))  # 4-6
+        except (ValueError, TypeError, KeyError, AttributeError, IndexError) as e:
+            self._blame_env(e, obs, reset)
+            raise
+
+    def _blame_env(self, error: Exception, obs, reset) -> None:
+        """EnvOutputError naming what the environment returned wrong, when that is why ``error`` happened
+        (else nothing: the error is the learner's own and keeps its traceback)."""
+        from .envs.checker import EnvOutputError, output_problem
+
+        if isinstance(error, ConfigError):
+            return
+        try:
+            why = (f"{self.env.name}: reset() returned None: it returns the context (a dict, empty without context "
+                   "spaces)" if reset is None else output_problem(self.env, obs, None if reset is _UNSET else reset))
+        except Exception:                                   # the environment cannot even be observed
+            why = None
+        if why is not None:
+            raise EnvOutputError(why) from None
 
     def run(self, episodes: int, callback: Callable[["Learner"], None] | None = None) -> "Learner":
         """Run ``episodes`` episodes (an integer >= 0); ``callback(self)`` after each one."""

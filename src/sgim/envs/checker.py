@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..config import ConfigError
 from ..spaces import ActionSpace, OutcomeSpace
 from .base import Environment, Observation
 
@@ -287,3 +288,32 @@ CHECKS = [spaces, observations, same_seed_same_trajectory, different_seeds_diffe
           clone_round_trip, execute_many_equals_execute, step_by_step_equals_compound, bad_actions_rejected,
           demonstrate_leaves_state]
 """Every check, in the order :func:`check_env` runs them."""
+
+
+class EnvOutputError(ConfigError):
+    """An environment returned what its declaration rules out (a user's environment, not the learner, is wrong)."""
+
+
+def output_problem(env: Environment, obs=None, context=None) -> str | None:
+    """What is wrong with what ``env`` returned, in one line, or None: an observation ``obs`` (default: a fresh
+    ``observe()``) whose outcomes miss a declared space, have another shape than the space's (dim,) or hold
+    an infinity; a reset ``context`` (when given) that misses or misshapes a declared context space."""
+    obs = env.observe() if obs is None else obs
+    outcomes = getattr(obs, "outcomes", None)
+    if not isinstance(outcomes, dict):
+        return f"{env.name}: observe() or execute() returned {obs!r}, not an Observation with an outcomes dict"
+    for k, space in env.outcome_spaces.items():
+        if k not in outcomes:
+            return f"{env.name}: the observation has no outcome {k!r} (it has {', '.join(map(str, outcomes))})"
+        v = np.asarray(outcomes[k])
+        if v.shape != (space.dim,):
+            return f"{env.name}: outcome {k!r} has shape {v.shape}, its space declares ({space.dim},)"
+        if v.dtype.kind not in "iuf" or np.isinf(v).any():
+            return f"{env.name}: outcome {k!r} is {v!r}: numbers (NaN for none), never infinite"
+    if context is not None:
+        for k, space in env.context_spaces.items():
+            if not isinstance(context, dict) or k not in context:
+                return f"{env.name}: reset() returned no context {k!r}: it returns every declared context space"
+            if np.shape(context[k]) != (space.dim,):
+                return f"{env.name}: context {k!r} has shape {np.shape(context[k])}, its space declares ({space.dim},)"
+    return None
