@@ -53,9 +53,9 @@ from ..report.plots import run_figures
 from ..statistics import strategy_share, teacher_share, uses_procedures
 from ..learner import Learner
 from ..store.checkpoint import Checkpoints, CorruptCheckpointError, holds_a_run
-from ..store.results import check_parquet, check_summary, is_finished, read_parquet
+from ..store.results import is_finished, read_parquet, read_summary
 from ..store.tables import episodes_table, goal_distances_table, metrics_table, write_parquet
-from ..files import DamagedFileError, check_folder, make_folder, read_json_object, write_json, write_text
+from ..files import DamagedFileError, check_folder, make_folder, write_json, write_text
 from .folder import RunFolderError, check_same_run, clean_temporaries, config_digest, folder_lock, occupied, occupied_error
 
 TIMINGS = ("wall_time_s", "train_time_s", "train_cpu_s", "eval_time_s", "checkpoint_time_s", "episodes_per_s")
@@ -136,11 +136,8 @@ def _stderr(message: str) -> None:
 def read_result(out: Path, status: str = "already finished") -> RunResult:
     """The results of the finished run folder ``out``; RunFolderError naming a file that cannot be read."""
     try:
-        summary = read_json_object(out / "summary.json")
-        check_summary(out / "summary.json", summary)
+        summary = read_summary(out)
         metrics = read_parquet(out / "metrics.parquet")
-        if (out / "goal_distances.parquet").exists():
-            check_parquet(out / "goal_distances.parquet", ("episode", "space", "error_raw"))
     except DamagedFileError as e:
         raise RunFolderError(f"{e}; nothing was changed") from None
     return RunResult(out, summary, metrics, status)

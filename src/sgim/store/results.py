@@ -80,7 +80,7 @@ def read_parquet(path: str | Path, columns: list[str] | None = None):
         raise DamagedFileError(f"{path} is not a readable Parquet file ({str(e).splitlines()[0][:80]})") from None
 
 
-def check_parquet(path: Path, columns: tuple[str, ...]) -> None:
+def _check_parquet(path: Path, columns: tuple[str, ...]) -> None:
     import pyarrow as pa
 
     from ..files import DamagedFileError
@@ -96,7 +96,7 @@ def check_parquet(path: Path, columns: tuple[str, ...]) -> None:
         raise DamagedFileError(f"{path} has no column {missing[0]!r}")
 
 
-def check_summary(path: Path, summary: dict) -> None:
+def _check_summary(path: Path, summary: dict) -> None:
     """DamagedFileError naming ``path`` when the summary lacks the run's episode count or holds a value of the
     wrong type where the tables read one (numbers, and objects of numbers)."""
     from ..files import DamagedFileError
@@ -118,10 +118,22 @@ def check_summary(path: Path, summary: dict) -> None:
         raise DamagedFileError(f"{path}: hierarchy is not an object of objects of numbers")
 
 
+def read_summary(folder: Path) -> dict:
+    """A finished run folder's summary.json, checked, and its goal_distances.parquet (when it has one) checked
+    too; DamagedFileError naming the file that is not what a run writes."""
+    from ..files import read_json_object
+
+    summary = read_json_object(folder / "summary.json")
+    _check_summary(folder / "summary.json", summary)
+    if (folder / "goal_distances.parquet").exists():
+        _check_parquet(folder / "goal_distances.parquet", ("episode", "space", "error_raw"))
+    return summary
+
+
 def read_run(folder: Path, root: Path) -> RunInfo:
     """The finished run folder ``folder`` (under ``root``); DamagedFileError naming a file that is not what a
     run writes (config.toml, summary.json, metrics.parquet, episodes.parquet)."""
-    from ..files import DamagedFileError, read_json_object, read_toml
+    from ..files import DamagedFileError, read_toml
 
     cfg = read_toml(folder / "config.toml")
     run = cfg.get("run")
@@ -130,12 +142,9 @@ def read_run(folder: Path, root: Path) -> RunInfo:
     for key, kind in (("env", str), ("algorithm", str), ("seed", int), ("episodes", int)):
         if not isinstance(run.get(key), kind) or isinstance(run.get(key), bool):
             raise DamagedFileError(f"{folder / 'config.toml'}: run.{key} is missing or of the wrong type")
-    summary = read_json_object(folder / "summary.json")
-    check_summary(folder / "summary.json", summary)
-    check_parquet(folder / "metrics.parquet", ("episode", "space", "error"))
-    check_parquet(folder / "episodes.parquet", ("episode", "task", "strategy", "teacher"))
-    if (folder / "goal_distances.parquet").exists():
-        check_parquet(folder / "goal_distances.parquet", ("episode", "space", "error_raw"))
+    summary = read_summary(folder)
+    _check_parquet(folder / "metrics.parquet", ("episode", "space", "error"))
+    _check_parquet(folder / "episodes.parquet", ("episode", "task", "strategy", "teacher"))
     return RunInfo(folder, str(folder.relative_to(root)) if folder != root else ".", run["env"], run["algorithm"],
                    run["seed"], run["episodes"], variant_label(cfg.get("overrides", {})), summary)
 
