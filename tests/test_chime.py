@@ -276,6 +276,34 @@ def test_mirror_inputs_are_views_of_the_output_and_a_carried_object_is_not():
     assert not a.mirrors("robot", data("robot", "cylinder1", ("cylinder1_rel@start",)))   # the robot moves alone too
 
 
+def test_an_input_is_commandable_where_the_output_moves_relative_to_how_well_it_is_commanded_anywhere():
+    """cylinder1_rel moves where cylinder 1 moves because cylinder 1 does: its model, which commands it at most
+    rows, commands it there at a fraction of that.  Cylinder 1's push model predicts its change within half
+    its size at few rows anywhere (a push is a kick): where cylinder1_rel moves it does as well as anywhere,
+    so cylinder 1 is commandable there, which a threshold on the share itself would refuse."""
+    from sgim.chime.models import test_rows
+    from sgim.chime.params import COMMAND_TOLERANCE
+
+    models = _scripted_pushes()
+    a = models.analysis
+
+    def data(i, j, ctx=()):
+        return ModelData(ModelSpec(i, j, ctx), 3000).refresh(models.store)
+
+    def share(i, rows):
+        store, sp = models.store, models.spaces[i]
+        size = np.linalg.norm((store.after[i][rows] - store.before[i][rows]) / sp.range, axis=1)
+        ok = [a.errors(o.data, rows) <= COMMAND_TOLERANCE * size for o in models.models_of(i)]
+        return float(np.logical_or.reduce(ok).mean())
+
+    for i, j, ok in (("cylinder1_rel", "cylinder1", False), ("robot", "cylinder1", True), ("cylinder1", "cylinder1_rel", True)):
+        d, (own,) = data(i, j), [test_rows(o.data, a.p.window) for o in models.models_of(i)]
+        assert a.commandable(i, d) == pytest.approx(share(i, test_rows(d, a.p.window)) / share(i, own))
+        assert (a.commandable(i, d) >= a.p.commandable) == ok, (i, j)
+    anywhere = share("cylinder1", test_rows(models.models_of("cylinder1")[0].data, a.p.window))
+    assert anywhere < a.p.commandable                                        # imprecise, still commandable
+
+
 def test_an_alias_input_loses_to_the_better_controlled_one():
     """cylinder1 <- cylinder2_rel | cylinder1_rel@start is the push cylinder1 <- robot seen through cylinder2_rel =
     cylinder2 - robot: the robot, better explained by the primitives, fits as well, so it is not kept."""

@@ -122,7 +122,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.context_gain": _p(0.1, "a context space is added when it raises competence by this; a model's score is its competence minus this per context space", _unit()),
     "chime.novelty": _p(0.25, "a new model must explain this share of its data that no model of its output explains; a model that does not is dropped when another scores better", _unit()),
     "chime.coverage": _p(0.5, "a candidate model scores 0 unless it applies (all its features observed) at this share of its output's changes", _unit()),
-    "chime.commandable": _p(0.5, "a candidate's input must have its change predicted by its own models within half its size at this share of the candidate's data points where the output changed", _unit()),
+    "chime.commandable": _p(0.5, "a candidate's input must have its change predicted by its own models within half its size, at the candidate's data points where the output changed, at this share of how often they predict it on their own data", _unit()),
     "chime.mirror": _p(0.3, "an input is a view of the output (not a cause) when the output's change predicts its change within half its size at this share of the input's changes", _unit()),
     "chime.observables": _p([], "observable spaces CHIME may model (as outputs, inputs and start contexts); [] = all of the env's"),
     "chime.max_context": _p(2, "most context spaces of one model", _at_least(0)),

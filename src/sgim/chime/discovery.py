@@ -51,10 +51,13 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
      mirrors cylinder1, cylinder1_rel_cylinder2 moves with cylinder 1 at half
      its changes; a hand carrying a pen is no mirror of the pen, it moves alone
      most of the time); and the input's own models predict its change within
-     ``COMMAND_TOLERANCE`` of its size at a share ``commandable`` of the
-     candidate's test rows (cylinder1 <- cylinder1_rel is not kept:
-     cylinder1_rel moves there because cylinder 1 moves, which its model does
-     not say);
+     ``COMMAND_TOLERANCE`` of its size on the candidate's test rows at least
+     ``commandable`` times as often as on their own data
+     (:meth:`~sgim.chime.scoring.Measures.commandable`; cylinder1 <-
+     cylinder1_rel is not kept: cylinder1_rel moves there because cylinder 1
+     moves, which its model does not say; cylinder2 <- cylinder1 may be, a
+     push model being as imprecise where cylinder 1 hits cylinder 2 as
+     anywhere);
    * it is new: it explains a share ``novelty`` of its data (test rows) that
      no active model of Omega_j explains, a point being *explained* when the
      model's error there is smaller than that of predicting no change by the

@@ -109,17 +109,28 @@ class Measures:
         return best
 
     def commandable(self, space: str, data: ModelData) -> float:
-        """Share of the test rows of ``data`` (where its output changed) at which a model of ``space`` predicts
-        that space's change within ``COMMAND_TOLERANCE`` of its size: the input can be commanded where the
-        output moves (cylinder1_rel cannot: it moves there because cylinder 1 does, which its model does not
-        say)."""
-        store = self.models.store
+        """How well the input ``space`` can be commanded where ``data``'s output moves, relative to anywhere:
+        the share of the test rows of ``data`` (where its output changed) at which a model of ``space``
+        predicts that space's change within ``COMMAND_TOLERANCE`` of its size, over the same share on the test
+        rows of those models' own data (0 when they command it nowhere).  cylinder1_rel cannot be commanded
+        where cylinder 1 moves (it moves there because cylinder 1 does, which its model does not say: 0.3 of
+        its usual share); cylinder 1 can be where it pushes cylinder 2, as well as its push model commands it
+        anywhere (a push model is imprecise everywhere, which is no reason to refuse it as an input)."""
         rows = test_rows(data, self.p.window)
+        if not rows.size:
+            return 0.0
+        own = [test_rows(o.data, self.p.window) for o in self.models.models_of(space)]
+        usual = max((self._commanded(space, r).mean() for r in own if r.size), default=0.0)
+        return float(self._commanded(space, rows).mean() / usual) if usual > 0 else 0.0
+
+    def _commanded(self, space: str, rows: np.ndarray) -> np.ndarray:
+        """Whether a model of ``space`` predicts its change within ``COMMAND_TOLERANCE`` of its size, per store row."""
+        store = self.models.store
         size = np.linalg.norm((store.after[space][rows] - store.before[space][rows]) / self.models.spaces[space].range, axis=1)
         ok = np.zeros(rows.size, dtype=bool)
         for o in self.models.models_of(space):
             ok |= self.errors(o.data, rows) <= COMMAND_TOLERANCE * size
-        return float(ok.mean()) if rows.size else 0.0
+        return ok
 
     def novelty(self, data: ModelData, others) -> float:
         """Share of the data points (test rows) of ``data`` that its model explains and none of ``others`` does
