@@ -342,6 +342,30 @@ def test_a_rare_output_is_scored_from_fewer_points_once_the_store_is_large():
         models.params = p
 
 
+def test_a_step_predicting_no_progress_does_not_hide_one_that_does():
+    """Cylinder 1 far from its goal and the robot not behind it: the direct step predicts (almost) no progress
+    and scores best (one step), the step through a context (get behind it first) predicts progress; the
+    planner is given the latter, and the plan moves the cylinder towards the goal."""
+    from sgim.chime import inverse
+
+    models = _scripted_pushes()
+    env = make_env("mobile-push")
+    env.reset(seed=49)
+    act = models.actuator(env, env.context(), 10, None)
+    push = [x for x in models.active() if x.spec.output == "cylinder1"][0]
+    goal, tol = np.array([300.0, 300.0]), models.params.reach_tolerance
+    space = env.outcome_spaces["cylinder1"]
+    s, y, targets, (d_now,) = inverse._wanted(models, push, act.state, act.context, goal[None])
+    assert d_now == pytest.approx(float(normalised_distance(space, goal, act.state["cylinder1"])))
+    direct = inverse._direct(models, push, s, y, targets)[0]
+    assert d_now - tol <= direct.predicted < d_now - 1e-6                        # no progress worth a step
+    assert inverse.propose(models, push, act.state, act.context, goal).score == direct.score   # the best-scored
+    best = Planner(models).best_proposal("cylinder1", act, goal, d_now - tol)
+    assert best is not None and best.context_goal and best.predicted < d_now - tol
+    Planner(models).reach(act, "cylinder1", goal)
+    assert float(normalised_distance(space, goal, act.state["cylinder1"])) < d_now - tol
+
+
 def test_a_context_the_plan_failed_to_reach_is_not_proposed_again():
     from sgim.chime.inverse import propose
 

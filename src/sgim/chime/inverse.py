@@ -84,9 +84,10 @@ def context_now(models, spec, state: dict, context: dict) -> np.ndarray:
 
 
 def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_only: bool = False,
-            failed: set = frozenset()):
+            failed: set = frozenset(), within: float = np.inf):
     """The best-scored step of ``model`` towards the raw ``goal`` of its output among those predicting progress
-    (see the module docstring), or None."""
+    (a normalised distance to the goal below the current one and below ``within``; see the module docstring),
+    or None."""
     wanted = _wanted(models, model, state, context, np.asarray(goal, dtype=float)[None, :])
     if wanted is None:
         return None
@@ -95,7 +96,7 @@ def propose(models, model, state: dict, context: dict, goal: np.ndarray, direct_
     if not direct_only:
         now = np.asarray(state[model.spec.output], dtype=float)
         found.append(_via_context(models, model, s, y_star[0], list(targets[0]), failed, now))
-    found = [f for f in found if f is not None and f.predicted < d_now[0]]
+    found = [f for f in found if f is not None and f.predicted < min(d_now[0], within)]
     return min(found, key=lambda f: f.score) if found else None
 
 

@@ -26,9 +26,10 @@ models' one-step simulation (:meth:`Planner.predict_change`, inputs first
 through the hierarchy), predicted progress plus ``protect_weight`` times the
 predicted change of the protected output.
 
-Proposals of every active model of Omega_j are compared by their score
-(:mod:`sgim.chime.inverse`); the best one is executed when it predicts
-progress.  With a ``trace`` list on the model set, every context reached
+Proposals of every active model of Omega_j that predict progress (a
+distance to the goal at least ``reach_tolerance`` below the current one)
+are compared by their score (:mod:`sgim.chime.inverse`) and the best one is
+executed: a better-scored step predicting less progress does not hide them.  With a ``trace`` list on the model set, every context reached
 (``("context", space, raw distance to its target)``) and every step of a
 model (``("step", output, whether the output changed)``) is appended to it.
 """
@@ -119,15 +120,17 @@ class Planner:
             if stalls >= 2:
                 return
 
-    def propose(self, model, act: Actuator, goal: np.ndarray, direct_only: bool = False) -> Proposal | None:
-        return propose(self.models, model, act.state, act.context, goal, direct_only, self.failed)
+    def propose(self, model, act: Actuator, goal: np.ndarray, direct_only: bool = False,
+                within: float = np.inf) -> Proposal | None:
+        return propose(self.models, model, act.state, act.context, goal, direct_only, self.failed, within)
 
     def best_proposal(self, space: str, act: Actuator, goal: np.ndarray, within: float = np.inf) -> Proposal | None:
-        """The best-scored proposal of the models of ``space`` among those predicting a distance below ``within``."""
+        """The best-scored proposal of the models of ``space`` among those predicting a distance below ``within``
+        (a step that predicts less progress than that is no candidate, however well it scores)."""
         best = None
         for m in self.models.models_of(space):
-            prop = self.propose(m, act, goal)
-            if prop is not None and prop.predicted < within and (best is None or prop.score < best.score):
+            prop = self.propose(m, act, goal, within=within)
+            if prop is not None and (best is None or prop.score < best.score):
                 best = prop
         return best
 
