@@ -29,9 +29,10 @@ predicted change of the protected output.
 Proposals of every active model of Omega_j that predict progress (a
 distance to the goal at least ``reach_tolerance`` below the current one)
 are compared by their score (:mod:`sgim.chime.inverse`) and the best one is
-executed: a better-scored step predicting less progress does not hide them.  With a ``trace`` list on the model set, every context reached
-(``("context", space, raw distance to its target)``) and every step of a
-model (``("step", output, whether the output changed)``) is appended to it.
+executed: a better-scored step predicting less progress does not hide them.
+With a ``trace`` list on the model set, every context reached (``("context",
+space, raw distance to its target)``) and every step of a model (``("step",
+output, whether the output changed)``) is appended to it.
 """
 
 from __future__ import annotations
