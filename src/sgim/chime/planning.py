@@ -97,10 +97,7 @@ class Planner:
         goal = sp.clip(np.asarray(goal, dtype=float))
         stalls, done = 0, 0
         while act.left > 0 and (steps is None or done < steps) and depth <= len(self.models.spaces):
-            d_now = float(normalised_distance(sp, goal, act.state[space]))
-            if d_now <= self.p.reach_tolerance:
-                return
-            best = self.best_proposal(space, act, goal, d_now - self.p.reach_tolerance)
+            d_now, best = self.next_step(space, act, goal)
             if best is None:
                 return
             used = len(act.actions)
@@ -120,6 +117,14 @@ class Planner:
             stalls = stalls + 1 if d_after >= d_now - 1e-9 else 0
             if stalls >= 2:
                 return
+
+    def next_step(self, space: str, act: Actuator, goal: np.ndarray) -> tuple[float, Proposal | None]:
+        """The normalised distance of ``space`` to the raw ``goal`` now, and the best proposal predicting progress
+        (a distance at least ``reach_tolerance`` below it); None when the goal is reached or none does."""
+        d_now = float(normalised_distance(self.models.spaces[space], goal, act.state[space]))
+        if d_now <= self.p.reach_tolerance:
+            return d_now, None
+        return d_now, self.best_proposal(space, act, goal, d_now - self.p.reach_tolerance)
 
     def propose(self, model, act: Actuator, goal: np.ndarray, direct_only: bool = False,
                 within: float = np.inf) -> Proposal | None:

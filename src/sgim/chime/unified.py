@@ -276,8 +276,7 @@ class _Choose:
 
     def plan_cost(self, env, context: dict) -> float:
         act = Actuator(env, context, self.models.params.max_plan_length)
-        d_now = float(normalised_distance(self.models.spaces[self.space], self.goal, act.state[self.space]))
-        prop = Planner(self.models).best_proposal(self.space, act, self.goal, d_now - self.models.params.reach_tolerance)
+        d_now, prop = Planner(self.models).next_step(self.space, act, self.goal)
         return self.penalty * max(self.floor, d_now if prop is None else min(d_now, float(prop.predicted)))
 
     def replay(self, env, context: dict, plan_cost: float | None = None) -> Means | None:
