@@ -99,15 +99,28 @@ def test_a_procedure_reaches_its_subgoals_through_the_planner_from_where_the_rob
             < normalised_distance(space, goals[1], replayed.outcomes["a"]))
 
 
-def test_without_a_model_of_the_subgoal_the_recorded_means_are_replayed(chain):
+def test_without_a_model_of_the_subgoal_its_recorded_means_are_resolved_then_and_replayed(chain):
     learner = ck.decode(*ck.encode(chain))
     assert not learner.models.models_of("noise")
     space = learner.env.outcome_spaces["noise"]
     goal = space.denormalise(np.full(space.dim, 0.5))
-    rec = learner.env.action_space.sample(np.random.default_rng(3), 2)
-    attempt = Attempt(rec, procedure=Procedure(("noise", "noise"), (goal, goal)), means=(None, None))
+    budget = learner.max_primitives
+    first = learner.resolver.resolve("noise", np.full(space.dim, 0.5), budget - 1)
+    second = learner.resolver.resolve("noise", np.full(space.dim, 0.5), budget - len(first.actions))
+    attempt = Attempt(np.zeros((0, 2)), procedure=Procedure(("noise", "noise"), (goal, goal)),
+                      info={"rng": np.random.default_rng(3)})
     actions, _ = learner.models.execute(learner, attempt, learner.env.reset())
-    assert np.array_equal(actions, rec)
+    assert np.array_equal(actions, np.concatenate([first.actions, second.actions]))
+    assert attempt.means == (first.source, second.source)
+
+
+def test_a_procedure_strategy_leaves_the_resolution_to_the_closed_loop_execution(chain):
+    learner = ck.decode(*ck.encode(chain))
+    strategy = learner.strategies["procedure_babbling"]
+    attempt = strategy.attempt(learner, "b", np.full(learner.env.outcome_spaces["b"].dim, 0.5), learner.rng_explore)
+    assert attempt.procedure is not None and attempt.means is None and len(attempt.actions) == 0
+    actions, _ = learner.models.execute(learner, attempt, learner.env.reset())
+    assert 1 <= len(actions) <= learner.max_primitives and len(attempt.means) == len(attempt.procedure)
 
 
 def test_a_plan_better_than_anything_known_is_kept_as_a_procedure(chain):

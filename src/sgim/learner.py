@@ -71,7 +71,9 @@ class StateLayoutError(ValueError):
 
 
 class TaskSet(Protocol):
-    """The task set (Alg. 1 line 5, "update M_T, L_T, H") and how the learner exploits it in the test phase."""
+    """The task set (Alg. 1 line 5, "update M_T, L_T, H") and how the learner exploits it in the test phase.
+    Optional ``closed_loop_procedures``: True when :meth:`execute` resolves a procedure's subgoals as it
+    reaches them (the attempt then carries the procedure and no compound action)."""
 
     def start(self, learner: "Learner") -> None:
         """Called once the learner is built."""

@@ -34,8 +34,11 @@ from .random_action import random_compound
 
 def run_procedure(learner, procedure: Procedure, max_primitives: int, rng: np.random.Generator) -> Attempt:
     """``procedure`` executed through the learner's means (one random primitive for a subgoal with no known
-    means), as an attempt recording how each subgoal was resolved."""
+    means), as an attempt recording how each subgoal was resolved; a task set that reaches subgoals closed
+    loop (``closed_loop_procedures``, SGIM-SAHT's) resolves them itself as it executes them."""
     space = learner.env.action_space
+    if getattr(learner.task_set, "closed_loop_procedures", False):
+        return Attempt(np.zeros((0, space.dim)), procedure=procedure, info={"rng": rng})
     done = learner.resolver.execute(procedure, max_primitives, fallback=lambda n: random_compound(space, 1, rng))
     return Attempt(done.actions, procedure=procedure, means=done.means)
 
