@@ -342,6 +342,24 @@ def test_a_rare_output_is_scored_from_fewer_points_once_the_store_is_large():
         models.params = p
 
 
+def test_the_need_of_a_rare_output_does_not_jump_where_its_changes_reach_min_data():
+    """An output's need grows with its changes up to min_data: one change more than min_data does not double it
+    (the button at 61 changes used to need 50 points where a cylinder moved too, at 49 changes 25)."""
+    models = _scripted_pushes()
+    a, p = models.analysis, models.params
+    store = models.store
+    presses = int(np.count_nonzero(store.changed["button"][: store.n]))
+    assert presses >= 4
+    try:
+        needs = []
+        for min_data in (presses + 1, presses, presses - 1):                # rare, then just not rare
+            models.params = dataclasses.replace(p, max_data=store.n - 1, min_data=min_data, min_rare=1)
+            needs.append(a.needed("button"))
+        assert needs == [p.coverage * presses] * 3
+    finally:
+        models.params = p
+
+
 def test_a_step_predicting_no_progress_does_not_hide_one_that_does():
     """Cylinder 1 far from its goal and the robot not behind it: the direct step predicts (almost) no progress
     and scores best (one step), the step through a context (get behind it first) predicts progress; the

@@ -70,14 +70,16 @@ class Measures:
         return np.where(np.isfinite(e), e, 1.0)
 
     def needed(self, space: str) -> float:
-        """Data points a candidate of output ``space`` needs: ``min_data``, or for a rare output (changed fewer
-        than ``min_data`` times in more than ``max_data`` transitions: a model's window of chances)
-        ``max(min_rare, coverage x its changes)``."""
+        """Data points a candidate of output ``space`` needs, once the store holds more than ``max_data``
+        transitions (a model's window of chances; ``min_data`` before): ``min(min_data, max(min_rare, coverage x
+        its changes))``, so an output that changed rarely can be scored from the share of its changes a model
+        must cover, and the need grows with the changes up to ``min_data`` (the button, changed 61 times in
+        10,000 Setup3 episodes, 38 of them with cylinder 1 moving and 30 with cylinder 2: 31 points, not 50)."""
         store = self.models.store
-        changes = int(np.count_nonzero(store.changed[space][: store.n]))
-        if changes >= self.p.min_data or store.n <= self.p.max_data:
+        if store.n <= self.p.max_data:
             return self.p.min_data
-        return max(self.p.min_rare, self.p.coverage * changes)
+        changes = int(np.count_nonzero(store.changed[space][: store.n]))
+        return min(self.p.min_data, max(self.p.min_rare, self.p.coverage * changes))
 
     def score(self, spec: ModelSpec, budget: list[int]) -> tuple[float, ModelData] | None:
         """Competence of a candidate spec on its data, 0 when it explains less than ``min_explained`` of the
