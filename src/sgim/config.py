@@ -135,7 +135,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.window": _p(200, "a model's competence is measured on its last N data points (leave-one-out)", _at_least(2)),
     "chime.min_explained": _p(0.1, "a candidate must explain this share of the error of the best trivial prediction (no change, the mean change or value)", _unit()),
     "chime.min_data": _p(50, "data points a candidate model needs to be scored", _at_least(3)),
-    "chime.min_rare": _p(10, "... or, for an output that changed fewer than min_data times in more than max_data transitions, max(this, coverage x its changes)", _at_least(3)),
+    "chime.min_rare": _p(10, "... or, once the store holds more than max_data transitions, min(min_data, max(this, coverage x the output's changes))", _at_least(3)),
     "chime.max_data": _p(3000, "a model learns from its newest N transitions, and older ones where its output changed up to N such", _at_least(10)),
     "chime.candidates": _p(60, "candidate scorings per analysis at most", _at_least(1)),
     "chime.retry_growth": _p(1.5, "a tried (input, output) pair is tried again once its data have grown by this factor", _at_least(1.0)),

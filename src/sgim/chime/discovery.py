@@ -74,9 +74,9 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
      cylinder 1).
 
    A candidate is scored once its pair has ``min_data`` points where input and
-   output changed, or, for a rare output (changed fewer than ``min_data``
-   times in more than ``max_data`` transitions), ``max(min_rare, coverage x
-   its changes)`` (the button, pressed a few dozen times in 10,000 episodes); a pair already tried is
+   output changed, or, once the store holds more than ``max_data``
+   transitions, ``min(min_data, max(min_rare, coverage x its output's
+   changes))`` (the button, pressed a few dozen times in 10,000 episodes); a pair already tried is
    tried again once its data have grown by ``retry_growth``.  At most
    ``candidates`` scorings per analysis, pairs taken in an order drawn from
    the model set's generator (the paper: "we only verify for randomly
