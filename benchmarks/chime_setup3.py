@@ -207,8 +207,8 @@ def report(root: Path, algos: list[str], seeds: int, episodes: int, far: float, 
                   "A cylinder *moved away from the robot's path* moved although the robot's path (a straight segment "
                   "from its start to its end) never came within robot radius + largest cylinder radius + 2 u of it: "
                   "it was pushed by the other cylinder (a proxy).  A candidate model needs `chime.min_data` = 50 "
-                  "points where its output (and its input) changed, or for a rare output (fewer than 50 changes in "
-                  "more than `chime.max_data` transitions) max(`chime.min_rare` = 10, half its changes).", "",
+                  "points where its output (and its input) changed, or once the store holds more than "
+                  "`chime.max_data` transitions min(50, max(`chime.min_rare` = 10, half its output's changes)).", "",
                   "| seed | episodes | " + " | ".join(keys) + " |", "|---:|---:|" + "---:|" * len(keys)]
         for r in counted:
             for at, got in sorted(r["data"].items(), key=lambda kv: int(kv[0])):

@@ -131,7 +131,8 @@ def report(root: Path, envs: list[str], seeds: int, episodes: int, command: str,
             cell = ", ".join(f"{np.mean([r['pairs'][f'{k} <- {i}'] for r in runs]):.0f} ({i})" for i in ins) or "-"
             lines.append(f"| {k} | {np.mean([r['changed'][k] for r in runs]):.0f} | {cell} |")
         lines += ["", f"A candidate model needs `chime.min_data` = {runs[0]['min_data']} points where both its input "
-                  "and its output changed.", ""]
+                  "and its output changed (once the store holds more than `chime.max_data` transitions, "
+                  "min(`chime.min_data`, max(`chime.min_rare`, half its output's changes))).", ""]
         for r in runs:
             lines += [f"### {env}, seed {r['seed']} (training {r['train_s']:.0f} s)", "",
                       "| episode | event | model | competence |", "|---:|---|---|---:|"]
