@@ -33,6 +33,7 @@ Procedure trees
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -131,11 +132,23 @@ class Resolver:
         means; without it such a procedure gives None.  In context, each subgoal is resolved where the
         ones before it left its space (its start taken as their subgoal: ``memory.frames``).
         """
+        with self.kept_context():
+            return self._execute(procedure, budget, fallback)
+
+    @contextlib.contextmanager
+    def kept_context(self):
+        """Within: :meth:`left_at` moves the context at hand subgoal by subgoal; after, it is put back."""
         start = self.context
         try:
-            return self._execute(procedure, budget, fallback)
+            yield
         finally:
             self.context = start
+
+    def left_at(self, name: str, goal: np.ndarray) -> None:
+        """After a subgoal of ``name`` (raw ``goal``): the next ones are resolved where it left its space (its
+        start in the context taken as the goal, ``memory.frames``); nothing without context or frame."""
+        if self.context is not None and name in self.memory.frames:
+            self.context = {**self.context, self.memory.frames[name]: np.asarray(goal, float)}
 
     def _execute(self, procedure: Procedure, budget: int, fallback) -> Resolution | None:
         parts: list[np.ndarray] = []
@@ -157,6 +170,5 @@ class Resolver:
             parts.append(part)
             sources.append(source)
             used += len(part)
-            if self.context is not None and name in self.memory.frames:
-                self.context = {**self.context, self.memory.frames[name]: np.asarray(goal, float)}
+            self.left_at(name, goal)
         return Resolution(procedure, tuple(sources), np.concatenate(parts))

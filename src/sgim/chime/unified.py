@@ -110,8 +110,7 @@ class UnifiedTasks(ModelSet):
         act = self.actuator(learner.env, context, budget, learner.episode)
         sources = []
         L = len(procedure)
-        start = resolver.context
-        try:
+        with resolver.kept_context():
             for i, (name, goal) in enumerate(zip(procedure.spaces, procedure.goals)):
                 allowed = budget - len(act.actions) - (L - 1 - i)
                 if allowed < 1:
@@ -131,10 +130,7 @@ class UnifiedTasks(ModelSet):
                     for a in part:
                         act.act(a)
                 sources.append(source)
-                if resolver.context is not None and name in memory.frames:
-                    resolver.context = {**resolver.context, memory.frames[name]: np.asarray(goal, float)}
-        finally:
-            resolver.context = start
+                resolver.left_at(name, goal)
         attempt.means = tuple(sources)
         return act.result()
 
