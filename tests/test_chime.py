@@ -67,6 +67,24 @@ def test_refinement_adds_the_context_when_the_data_contradict():
     assert a.spec.context == ("mode",) and a.competence > 0.9
 
 
+def test_refinement_gives_a_value_model_the_change_form_when_that_fits_better():
+    """a's value depends on where a was (it accumulates the pushes): put a value model of a <- actions in place
+    of the change one, and refinement (no context allowed) gives it back the change form once its data grow."""
+    learner = make_learner("chime", Chain(), seed=0, overrides={**FAST, "chime.max_context": 0}).run(130)
+    models = learner.models
+    (a,) = [m for m in models.active() if m.spec.output == "a"]
+    assert a.spec.relative
+    a.active = False
+    value = ModelData(a.spec.other_form(), models.params.max_data).refresh(models.store)
+    kept = models.add(a.spec.other_form(), value, a.competence, learner.episode)
+    kept.refined_at = value.total
+    learner.run(200)
+    refined = [e for e in models.events if e["event"] == "refined" and e["replaces"] == kept.id]
+    assert refined and refined[0]["form"] == "change" and refined[0]["inputs"] == ["actions"]
+    (now,) = [m for m in models.active() if m.spec.output == "a"]
+    assert now.spec == a.spec and now.competence > 0.9
+
+
 def test_planning_chains_steps_to_a_goal_two_primitives_away(chain):
     learner = chain
     env = Chain()

@@ -119,7 +119,7 @@ PARAMETERS: dict[str, Param] = {
     "chime.disable_competence": _p(0.3, "a model below this competence ...", _unit()),
     "chime.disable_progress": _p(0.2, "... that has not gained this much competence ...", _unit()),
     "chime.disable_hold": _p(120, "... over this many episodes is dropped", _at_least(1)),
-    "chime.context_gain": _p(0.1, "a context space is added when it raises competence by this; a model's score is its competence minus this per context space", _unit()),
+    "chime.context_gain": _p(0.1, "a context space or the other form replaces a model when it raises its (form) score by this; a model's score is its competence minus this per context space", _unit()),
     "chime.novelty": _p(0.25, "a new model must explain this share of its data that no model of its output explains; a model that does not is dropped when another scores better", _unit()),
     "chime.coverage": _p(0.5, "a candidate model scores 0 unless it applies (all its features observed) at this share of its output's changes", _unit()),
     "chime.commandable": _p(0.5, "a candidate's input must have its change predicted by its own models within half its size, at the candidate's data points where the output changed, at this share of how often they predict it on their own data", _unit()),

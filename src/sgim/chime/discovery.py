@@ -23,8 +23,11 @@ Every ``analyse_every`` episodes from episode ``analyse_from``
 4. *Refine* ("if the new data contradict previous data, add context
    spaces"): every model whose data have grown by ``retry_growth`` since it
    last tried tries candidate context spaces (and one more once it has one,
-   up to ``max_context``); the best variant replaces it when its competence
-   is higher by ``context_gain``.  A context search scores in full the
+   up to ``max_context``) and its other form (change or value, same
+   context); the best variant replaces it when its form score
+   (:meth:`~sgim.chime.scoring.Measures.form_score`) is higher by
+   ``context_gain`` (a value model kept early, on few data, gives way to the
+   change form once that fits as well: planning needs it).  A context search scores in full the
    ``SCREENED`` candidate contexts that best explain the model's
    leave-one-out residuals (:meth:`~sgim.chime.scoring.Measures.screened`), not all of them.
 5. *Discover*: for each observable space Omega_j that changed since the last
@@ -198,12 +201,22 @@ class Analysis(Measures):
         for m in ms.active():
             if budget[0] <= 0:
                 return
-            if len(m.spec.context) >= p.max_context or m.data.total < p.retry_growth * max(m.refined_at, 1):
+            if m.data.total < p.retry_growth * max(m.refined_at, 1):
                 continue
             m.refined_at = m.data.total
-            found = self.with_context([(m.spec, m.competence, m.data)], budget)
-            if found is not None and found[1] >= m.competence + p.context_gain:
-                spec, comp, data = found
+            variants = []
+            other = m.spec.other_form()
+            got = self.score(other, budget)
+            if got is not None:
+                variants.append((other, got[0], got[1]))
+            if len(m.spec.context) < p.max_context:
+                found = self.with_context([(m.spec, m.competence, m.data)], budget)
+                if found is not None:
+                    variants.append(found)
+            if not variants:
+                continue
+            spec, comp, data = max(variants, key=lambda t: self.form_score(t[0], t[1]))
+            if self.form_score(spec, comp) >= self.form_score(m.spec, m.competence) + p.context_gain:
                 m.active = False
                 new = ms.add(spec, data, comp, episode, parent=m.id)
                 ms.event(episode, "refined", new, replaces=m.id)

@@ -68,6 +68,9 @@ class ModelSpec:
     def with_context(self, name: str) -> "ModelSpec":
         return ModelSpec(self.input, self.output, tuple(sorted(self.context + (name,))), self.relative)
 
+    def other_form(self) -> "ModelSpec":
+        return ModelSpec(self.input, self.output, self.context, not self.relative)
+
     def as_dict(self) -> dict:
         return {"inputs": [self.input], "output": self.output, "context": list(self.context),
                 "form": "change" if self.relative else "value"}
