@@ -158,16 +158,29 @@ def built_on_late(at: dict[str, int], built_on: dict) -> list[str]:
             and not any(all(at.get(b, np.inf) <= e for b in alt) for alt in built_on[t])]
 
 
-def recovered(summary: dict, decompositions: dict) -> dict[str, bool]:
-    """Whether the merged H has edges task -> every space of one alternative: summary.json's
-    ``hierarchy_merged`` (any weight), and the test-phase pairs of at least 0.1 (``hierarchy``; runs written
-    before ``hierarchy_merged`` held them as ``test``)."""
+def h_edges(summary: dict, task: str) -> set[str]:
+    """The spaces the merged H links ``task`` to: summary.json's ``hierarchy_merged`` (any weight), and the
+    test-phase pairs of at least 0.1 (``hierarchy``; runs written before ``hierarchy_merged`` held them as
+    ``test``)."""
     h = summary.get("hierarchy_merged", {})
+    edges = {s for s, e in h.get(task, {}).items() if any(v > 0 for v in e.values())}
+    return edges | {s for pair, share in summary.get("hierarchy", {}).get(task, {}).items() if share >= 0.1
+                    for s in pair.split(",") if s != task}
+
+
+def recovered(summary: dict, decompositions: dict, through: bool = False) -> dict[str, bool]:
+    """Whether the merged H has edges task -> every space of one alternative (:func:`h_edges`); with
+    ``through``, paths instead of edges (blue_sound -> blue -> hand: CHIME's chain of models, the input's
+    own models standing for the subgoal that moves it)."""
+    import networkx as nx
+
+    graph = nx.DiGraph()
+    if through:
+        tasks = set(summary.get("hierarchy_merged", {})) | set(summary.get("hierarchy", {}))
+        graph.add_edges_from((t, s) for t in tasks for s in h_edges(summary, t))
     out = {}
     for task, alternatives in decompositions.items():
-        edges = {s for s, e in h.get(task, {}).items() if any(v > 0 for v in e.values())}
-        edges |= {s for pair, share in summary.get("hierarchy", {}).get(task, {}).items() if share >= 0.1
-                  for s in pair.split(",") if s != task}
+        edges = (nx.descendants(graph, task) if task in graph else set()) if through else h_edges(summary, task)
         out[task] = any(set(alt) <= edges for alt in alternatives)
     return out
 
@@ -271,6 +284,15 @@ def report_setup(key: str, root: Path, algos: list[str], costs: dict | None, res
     for task, alts in spec["decompositions"].items():
         got = [r["seed"] for r in runs[FOCUS] if recovered(r, {task: alts})[task]]
         lines.append(f"| {task} <- {' or '.join('(' + ', '.join(a) + ')' for a in alts)} | {len(got)} of {n_seeds} {got} |")
+    through = {task: [r["seed"] for r in runs[FOCUS] if recovered(r, {task: alts}, through=True)[task]]
+               for task, alts in spec["decompositions"].items()}
+    top = {task: [max(r.get("hierarchy_learned", {}).get(task, {"-": 0}).items(), key=lambda kv: kv[1])
+                  for r in runs[FOCUS]] for task in spec["decompositions"]}
+    lines += ["", "Through paths (a weaker reading, not the issue's: every space of the decomposition reachable from "
+              "the task in H, e.g. blue_sound -> blue -> hand through the models' chain): "
+              + "; ".join(f"{t} {len(s)} of {n_seeds}" for t, s in through.items()) + ".  The procedures' H "
+              "learned while exploring, its most probable pair per seed: "
+              + "; ".join(f"{t} " + ", ".join(f"({k}) {v:.2f}" for k, v in top[t]) for t in top) + "."]
     lines.append("")
     # 4. teachers
     if any("teacher_share" in r for r in runs[FOCUS]):
