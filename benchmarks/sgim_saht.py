@@ -172,17 +172,15 @@ def recovered(summary: dict, decompositions: dict, through: bool = False) -> dic
     """Whether the merged H has edges task -> every space of one alternative (:func:`h_edges`); with
     ``through``, paths instead of edges (blue_sound -> blue -> hand: CHIME's chain of models, the input's
     own models standing for the subgoal that moves it)."""
-    import networkx as nx
-
-    graph = nx.DiGraph()
+    reach = h_edges
     if through:
+        import networkx as nx
+
         tasks = set(summary.get("hierarchy_merged", {})) | set(summary.get("hierarchy", {}))
-        graph.add_edges_from((t, s) for t in tasks for s in h_edges(summary, t))
-    out = {}
-    for task, alternatives in decompositions.items():
-        edges = (nx.descendants(graph, task) if task in graph else set()) if through else h_edges(summary, task)
-        out[task] = any(set(alt) <= edges for alt in alternatives)
-    return out
+        graph = nx.DiGraph((t, s) for t in tasks for s in h_edges(summary, t))
+        reach = lambda _, task: nx.descendants(graph, task) if task in graph else set()   # noqa: E731
+    return {task: any(set(alt) <= reach(summary, task) for alt in alternatives)
+            for task, alternatives in decompositions.items()}
 
 
 def timeline_figure(runs: list[dict], order: list[list[str]], path: Path, title: str) -> None:
