@@ -402,6 +402,24 @@ def test_a_step_predicting_no_progress_does_not_hide_one_that_does():
     assert float(normalised_distance(space, goal, act.state["cylinder1"])) < d_now - tol
 
 
+def test_a_detour_without_waypoints_keeps_the_straight_step(monkeypatch):
+    """A protected space predicted to move, but no position to go around from (the output has no value now):
+    the straight step is kept (it used to be compared with a phantom row and raise IndexError)."""
+    from sgim.chime.inverse import Proposal
+
+    models = _scripted_pushes()
+    env = make_env("mobile-push")
+    env.reset(seed=0)
+    act = models.actuator(env, env.context(), 10, None)
+    act.state = {**act.state, "cylinder1_rel": np.full(2, np.nan)}
+    planner = Planner(models)
+    monkeypatch.setattr(planner, "_disturbance", lambda act, actions, protect, tolerance=None: np.ones(len(actions)))
+    model = [m for m in models.active() if m.spec.output == "cylinder1_rel"][0]
+    a = env.action_space.sample(np.random.default_rng(1))
+    prop = Proposal(model, 0.1, 0.1, env.action_space.normalise(a))
+    assert np.array_equal(planner.detour(act, prop, "cylinder1_rel", np.zeros(2), a, ("cylinder1",)), a)
+
+
 def test_a_context_the_plan_failed_to_reach_is_not_proposed_again():
     from sgim.chime.inverse import propose
 

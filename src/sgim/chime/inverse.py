@@ -32,8 +32,9 @@ cached until the data have grown by a tenth):
   ``VIA k`` nearest) give a context to reach first; the one with the least
   predicted distance times ``gamma^(1 + n + m)`` is proposed, n the steps
   its context is away (its distance over the typical one-step change of that
-  space) and m the steps between where the output was when the data point
-  was recorded and where it is now (the same measure in the output's space):
+  space, rounded up: whole steps to take) and m how far the output was, when
+  the data point was recorded, from where it is now (the same ratio in the
+  output's space, not rounded: a likeness of the situations, not steps taken):
   a context nearby, recorded in a situation like the current one, is
   preferred to a far one, which may not be reachable at all (behind an
   object at a wall is out of the world); a context the plan failed to reach

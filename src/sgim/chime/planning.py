@@ -185,6 +185,8 @@ class Planner:
                 if wp is not None:
                     actions.append(act.env.action_space.denormalise(wp.input))
                     dist.append(np.nan)
+        if len(actions) == 1:                    # no waypoint to compare with (no position in two coordinates)
+            return a
         actions = np.asarray(actions)
         moved = self.predict_change(space, act, actions[1:])
         after = now[None, :] + (moved if moved is not None else 0.0)
