@@ -185,7 +185,7 @@ class Planner:
                 if wp is not None:
                     actions.append(act.env.action_space.denormalise(wp.input))
                     dist.append(np.nan)
-        if len(actions) == 1:                    # no waypoint to compare with (no position in two coordinates)
+        if len(actions) == 1:                    # no waypoint to compare with
             return a
         actions = np.asarray(actions)
         moved = self.predict_change(space, act, actions[1:])

@@ -12,9 +12,11 @@ transition of the models' data.
   turn, closed loop: subgoal i through the planner from where the robot is, within the
   ``budget - used - (L - 1 - i)`` primitives the budget leaves it (``explore.max_primitives``); when the
   planner proposes no step there (no model, none predicting progress, or the subgoal already held), the
-  subgoal's recorded means is resolved then, within the same budget, and replayed (the paper's procedure
-  executes a means of each subgoal: Setup2's strike is the hand's means replayed where the hand already is) (:meth:`sgim.procedures.Resolver.resolve` in the context the subgoals before it left: an
-  episode's compound action, a nested procedure's, or one random primitive where nothing is known).  The
+  subgoal's recorded means is resolved then, within the same budget, and replayed
+  (:meth:`sgim.procedures.Resolver.resolve` in the context the subgoals before it left: an episode's compound
+  action, a nested procedure's, or one random primitive where nothing is known); the paper's procedure
+  executes a means of each subgoal, and Setup2's strike is the hand's means replayed where the hand already
+  is.  The
   strategy leaves the resolution to the execution (:attr:`closed_loop_procedures`): at the end of a
   Setup3 run the planner stepped for 157 of 158 subgoals, on Setup1 for all, on Setup2 for 70 %, and
   resolving every subgoal beforehand cost a sixth of sgim-saht's episode on Setup3.
