@@ -420,6 +420,29 @@ def test_a_detour_without_waypoints_keeps_the_straight_step(monkeypatch):
     assert np.array_equal(planner.detour(act, prop, "cylinder1_rel", np.zeros(2), a, ("cylinder1",)), a)
 
 
+def test_the_context_screen_counts_rows_without_a_value_as_unexplained(monkeypatch):
+    """A context with a value at a fifth of the rows, where it explains the residuals exactly, is screened
+    after one that explains them everywhere (it used to rank first: its missing rows were left out of what
+    it failed to explain)."""
+    from sgim.chime import scoring
+
+    rng = np.random.default_rng(0)
+    n = 120
+    everywhere = rng.uniform(size=(n, 1))
+    few = rng.uniform(size=(n, 1))
+    few[n // 5:] = np.nan
+    r = np.where(np.isfinite(few), few, everywhere)          # few explains its rows, everywhere all but those
+    r = r + 0.01 * rng.normal(size=(n, 1))
+    columns = {"everywhere": everywhere, "few": few, "noise1": rng.uniform(size=(n, 1)),
+               "noise2": rng.uniform(size=(n, 1))}
+    models = make_learner("chime", Chain(), seed=0, overrides=FAST).models
+    measures = scoring.Measures(models)
+    monkeypatch.setattr(scoring, "test_rows", lambda data, window: np.arange(n))
+    monkeypatch.setattr(scoring, "context_value", lambda store, name, rows: columns[name][rows])
+    monkeypatch.setattr(measures, "residuals", lambda data: r)
+    assert measures.screened(None, ["few", "noise1", "everywhere", "noise2"])[0] == "everywhere"
+
+
 def test_a_context_the_plan_failed_to_reach_is_not_proposed_again():
     from sgim.chime.inverse import propose
 

@@ -193,8 +193,11 @@ class Measures:
         """The ``SCREENED`` context spaces of ``names`` that best explain the leave-one-out residuals of ``data``'s
         model on its newest ``SCREEN_ROWS`` test rows: each residual is predicted by the mean residual of the
         ``SCREEN_K`` test rows
-        nearest in that context alone (itself left out), and the contexts are ranked by the share of the
-        residuals' spread so explained (a cheap screen before the full scoring of the best few)."""
+        nearest in that context alone (itself left out, neighbours among the rows where the context has a value),
+        and the contexts are ranked by the share of the residuals' spread so explained (a cheap screen before
+        the full scoring of the best few); a row where the context has no value explains nothing of its
+        residual (on Setup1, ``drawing@start`` has a value at a quarter of ``hand <- actions``'s rows and
+        ranked first, explaining 0.95 of the rest, where it explains nothing)."""
         if len(names) <= SCREENED:
             return names
         store = self.models.store
@@ -207,13 +210,17 @@ class Measures:
         rows, r = rows[ok], r[ok]
         spread = ((r - r.mean(axis=0)) ** 2).sum() + 1e-12
         share = []
+        unexplained = ((r - r.mean(axis=0)) ** 2).sum(axis=1)
         for name in names:
             z = context_value(store, name, rows)
             fin = np.isfinite(z).all(axis=1)
-            z = np.where(fin[:, None], z, 0.0)
+            if fin.sum() <= SCREEN_K:
+                share.append(-np.inf)
+                continue
+            z, rf = z[fin], r[fin]
             d2 = ((z[:, None, :] - z[None, :, :]) ** 2).sum(axis=2) + np.diag(np.full(len(z), np.inf))
             near = np.argpartition(d2, SCREEN_K - 1, axis=1)[:, :SCREEN_K]
-            fit = r[near].mean(axis=1)
-            share.append(1.0 - ((r - fit) ** 2)[fin].sum() / spread if fin.any() else -np.inf)
+            fit = rf[near].mean(axis=1)
+            share.append(1.0 - (((rf - fit) ** 2).sum() + unexplained[~fin].sum()) / spread)
         order = np.argsort(-np.asarray(share), kind="stable")
         return [names[int(i)] for i in order[:SCREENED]]
