@@ -136,6 +136,32 @@ def test_a_plan_better_than_anything_known_is_kept_as_a_procedure(chain):
         assert np.allclose(proc.goals[-1], m.outcomes[proc.spaces[0]][i])   # the last subgoal: where the plan ended
 
 
+def test_every_plan_through_a_model_counts_in_h_whether_or_not_it_is_kept(chain, monkeypatch):
+    """H's evidence for (C, .., C) is every plan's competence, not only the kept (successful) plans'."""
+    learner = ck.decode(*ck.encode(chain))
+    attempts, updates = [], []
+    execute, update = learner.task_set.execute, learner.hierarchy.update
+
+    def spy_execute(lrn, attempt, context):
+        attempts.append(attempt)
+        return execute(lrn, attempt, context)
+
+    def spy_update(task, others, spaces, competence):
+        updates.append((attempts[-1], tuple(spaces), competence))
+        update(task, others, spaces, competence)
+
+    monkeypatch.setattr(learner.task_set, "execute", spy_execute)
+    monkeypatch.setattr(learner.hierarchy, "update", spy_update)
+    for _ in range(150):
+        learner.step()
+    plans = [a for a in attempts if "plan" in a.info and a.decomposition is not None]
+    failed = [a for a in plans if a.procedure is None]
+    assert failed and len(plans) > len(failed)                   # plans kept and plans not kept
+    counted = {id(a): spaces for a, spaces, _ in updates}
+    assert all(counted.get(id(a)) == a.decomposition == ("a",) * learner.memory.procedure_length for a in plans)
+    assert all(c < 1.0 for a, _, c in updates if a.procedure is None)
+
+
 def chooser_decisions(learner, task, goals):
     """Per goal: (replayed, the least costly recorded candidate, the recorded episode or a recorded prefix,
     that started from the reset state (None without one), plan cost)."""

@@ -8,10 +8,9 @@ line 5) and read off the test phase (:func:`learned_hierarchy`).
 Learned H.  For task T and each ordered tuple of subgoal spaces P = (A, B)
 among T's others, the competences c in [0, 1] of T's procedure episodes with
 those spaces (c = comp(w_g) of T's goal, whatever the strategy: procedure
-babbling, emulation, or a sgim-saht plan kept as a procedure, which is kept
-only when it succeeds, so its failures are not counted; measured in
-benchmarks/results/sgim_saht.md, "Tried, not landed") give a Beta posterior
-on how well P serves T:
+babbling, emulation, or a sgim-saht plan through a model T <- C, whose
+primitives executed the procedure (C, .., C), counted whether it reached
+its goal or not) give a Beta posterior on how well P serves T:
 
     Beta(1 + sum c, 1 + sum (1 - c))           (uniform before any episode: H is dense)
 

@@ -341,8 +341,9 @@ class Learner:
         comps, raw_goals, points = measured
         first = self._record(choices, attempts, outcomes, changed, comps, raw_goals, contexts)    # line 5
         for j, ((strategy, task, _), attempt) in enumerate(zip(choices, attempts)):
-            if attempt.procedure is not None and task is not None and strategy.needs_goal:
-                self.hierarchy.update(task, [t for t in self.tasks if t != task], attempt.procedure.spaces, comps[j])
+            spaces = attempt.procedure.spaces if attempt.procedure is not None else attempt.decomposition
+            if spaces is not None and task is not None and strategy.needs_goal:
+                self.hierarchy.update(task, [t for t in self.tasks if t != task], spaces, comps[j])
             self.task_set.update(self, first + j)                                     # line 5: M_T, L_T, H
             for point in points[j]:
                 self.interest.update(*point)                                         # line 6

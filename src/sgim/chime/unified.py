@@ -28,7 +28,10 @@ nearer w_g than any outcome the memory held (d < the nearest distance before the
 primitives, with an active model T <- C whose input C is an observable space (the most competent such), is
 recorded as the procedure ((C, c_1), .., (C, c_L)), c_j the value of C after the j-th of L near-equal chunks
 of the plan's primitives.  Procedure babbling then finds it (``d * gamma^n`` among T's procedures of spaces
-(C, .., C)) and perturbs it: the paper's "optimise directly these sequences".
+(C, .., C)) and perturbs it: the paper's "optimise directly these sequences".  Every plan of at least L
+primitives through such a model, kept or not, is evidence for (C, .., C) in the learned H
+(:attr:`sgim.strategies.base.Attempt.decomposition`): its competence counts whether it reached its goal or
+not, as a procedure's does.
 
 Exploitation (:meth:`UnifiedTasks.exploit_means`), one chooser per goal, by cost, decided where the test
 starts (a closed-loop means):
@@ -101,8 +104,11 @@ class UnifiedTasks(ModelSet):
         first = self.store.n
         before = learner.memory.index[task].nearest_distance(self.spaces[task].normalise(goal))
         actions, obs = attempt.run(learner.env, context)
-        if float(normalised_distance(self.spaces[task], goal, obs.outcomes[task])) < before:
-            self.keep_plan(learner, attempt, task, first)
+        procedure = self.plan_procedure(learner, task, first)
+        if procedure is not None:
+            attempt.decomposition = procedure.spaces
+            if float(normalised_distance(self.spaces[task], goal, obs.outcomes[task])) < before:
+                attempt.procedure, attempt.means = procedure, (None,) * len(procedure)
         return actions, obs
 
     def run_procedure(self, learner, attempt, context: dict):
@@ -137,20 +143,21 @@ class UnifiedTasks(ModelSet):
         attempt.means = tuple(sources)
         return act.result()
 
-    def keep_plan(self, learner, attempt, task: str, first: int) -> None:
-        """Record the successful plan of ``attempt`` (its transitions from row ``first``) as a procedure."""
+    def plan_procedure(self, learner, task: str, first: int) -> Procedure | None:
+        """The procedure ((C, c_1), .., (C, c_L)) that the plan whose transitions start at row ``first`` executed
+        (see the module docstring), or None (fewer than L primitives, no model of ``task`` with an observable
+        input, or a subgoal without a value)."""
         rows = np.arange(first, self.store.n)
         L = learner.memory.procedure_length
         inputs = [m for m in self.models_of(task) if m.spec.input != ACTIONS]
         if len(rows) < L or not inputs:
-            return
+            return None
         space = max(inputs, key=lambda m: m.competence).spec.input
         ends = [chunk[-1] for chunk in np.array_split(rows, L)]
         goals = tuple(np.array(self.store.after[space][r], dtype=float) for r in ends)
         if not all(np.all(np.isfinite(g)) for g in goals):
-            return
-        attempt.procedure = Procedure((space,) * L, goals)
-        attempt.means = (None,) * L
+            return None
+        return Procedure((space,) * L, goals)
 
     # ------------------------------------------------------------ exploitation
     def exploit_means(self, learner, space: str, goals: np.ndarray):

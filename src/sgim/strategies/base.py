@@ -30,7 +30,10 @@ class Attempt:
     ``run``, when given, executes the attempt in closed loop instead:
     ``run(env, context) -> (actions, observation)`` acts after the reset (one
     primitive at a time, observing in between) and returns the compound action
-    it executed and the final observation; ``actions`` is then replaced by it."""
+    it executed and the final observation; ``actions`` is then replaced by it.
+
+    ``decomposition``: the subgoal spaces the attempt is evidence for in H when it executed no procedure's
+    (a plan through a model T <- C: (C, .., C)); H counts its competence, reached or not."""
 
     actions: np.ndarray
     procedure: Procedure | None = None
@@ -38,6 +41,7 @@ class Attempt:
     teacher: str | None = None
     info: dict = field(default_factory=dict)
     run: Callable | None = None
+    decomposition: tuple[str, ...] | None = None
 
 
 class Strategy:
