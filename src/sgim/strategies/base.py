@@ -32,8 +32,9 @@ class Attempt:
     primitive at a time, observing in between) and returns the compound action
     it executed and the final observation; ``actions`` is then replaced by it.
 
-    ``decomposition``: the subgoal spaces the attempt is evidence for in H when it executed no procedure's
-    (a plan through a model T <- C: (C, .., C)); H counts its competence, reached or not."""
+    ``decomposition``: for an attempt that executed no recorded procedure, the subgoal spaces it is
+    evidence for in H (a sgim-saht plan through a model T <- C: (C, .., C)); H counts its competence,
+    whether it reached its goal or not."""
 
     actions: np.ndarray
     procedure: Procedure | None = None
