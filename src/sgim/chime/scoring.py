@@ -208,9 +208,9 @@ class Measures:
         if ok.sum() <= SCREEN_K:
             return names[:SCREENED]
         rows, r = rows[ok], r[ok]
-        spread = ((r - r.mean(axis=0)) ** 2).sum() + 1e-12
-        share = []
         unexplained = ((r - r.mean(axis=0)) ** 2).sum(axis=1)
+        spread = unexplained.sum() + 1e-12
+        share = []
         for name in names:
             z = context_value(store, name, rows)
             fin = np.isfinite(z).all(axis=1)
